@@ -1,0 +1,136 @@
+"""Rolling-resistance slot: njit sub-laws returning a torque on each of the two bodies.
+
+Signature of every rolling law:
+
+    law(hroll, k, nx, ny, nz, wix, wiy, wiz, wjx, wjy, wjz, ai, aj, r_eff,
+        mu_r, eta_r, i_roll, fn_el, k_n, dt) -> (tix, tiy, tiz, tjx, tjy, tjz)
+
+hroll is a (M, 3) float64 array of accumulated rolling torque (N m, used by the spring
+model only) and k the row of this contact; w_i, w_j the angular velocities (rad/s) of i and
+j (the wall's for a wall contact); a_i, a_j the distances (m) from each centre to the contact
+point; r_eff the effective radius (m); mu_r the rolling friction coefficient; eta_r the
+rolling viscous damping ratio and i_roll the equivalent rolling inertia (kg m^2, spring model
+only); fn_el the
+elastic normal force (N) and k_n the normal tangent stiffness (N/m).  The torque on j is
+discarded for wall contacts.
+"""
+import math
+
+from numba import njit
+
+
+@njit(cache=True, error_model="numpy", inline="always", fastmath=True)
+def no_rolling(hroll, k, nx, ny, nz, wix, wiy, wiz, wjx, wjy, wjz, ai, aj, r_eff,
+               mu_r, eta_r, i_roll, fn_el, k_n, dt):
+    """No rolling resistance."""
+    return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+
+
+@njit(cache=True, error_model="numpy", inline="always", fastmath=True)
+def constant_torque(hroll, k, nx, ny, nz, wix, wiy, wiz, wjx, wjy, wjz, ai, aj, r_eff,
+                    mu_r, eta_r, i_roll, fn_el, k_n, dt):
+    """Type A, constant directional torque on each body (SPEC; the commercial package's form).
+
+    tau_i = -mu_r F_n R_i w_i / |w_i|, R_i the distance from i's centre to the contact
+    point; likewise for j with its own angular velocity.  Known to make piles oscillate
+    slightly at rest (the torque never vanishes while the body turns).
+    """
+    f = mu_r * fn_el
+    tix = 0.0
+    tiy = 0.0
+    tiz = 0.0
+    tjx = 0.0
+    tjy = 0.0
+    tjz = 0.0
+    wi = math.sqrt(wix * wix + wiy * wiy + wiz * wiz)
+    if wi > 0.0:
+        s = -f * ai / wi
+        tix = s * wix
+        tiy = s * wiy
+        tiz = s * wiz
+    wj = math.sqrt(wjx * wjx + wjy * wjy + wjz * wjz)
+    if wj > 0.0:
+        s = -f * aj / wj
+        tjx = s * wjx
+        tjy = s * wjy
+        tjz = s * wjz
+    return tix, tiy, tiz, tjx, tjy, tjz
+
+
+@njit(cache=True, error_model="numpy", inline="always", fastmath=True)
+def cdt(hroll, k, nx, ny, nz, wix, wiy, wiz, wjx, wjy, wjz, ai, aj, r_eff,
+        mu_r, eta_r, i_roll, fn_el, k_n, dt):
+    """Constant directional torque on the relative rotation (LIGGGHTS ``rolling_friction cdt``).
+
+    tau_i = -mu_r F_n R* w_r / |w_r|, w_r = w_i - w_j, with the part along the normal
+    removed afterwards (no torsional resistance), and tau_j = -tau_i: LIGGGHTS 3.8.0's
+    rolling_model_cdt.h.  Used by the reference benchmark against LIGGGHTS.
+    """
+    wrx = wix - wjx
+    wry = wiy - wjy
+    wrz = wiz - wjz
+    wr = math.sqrt(wrx * wrx + wry * wry + wrz * wrz)
+    if wr > 0.0:
+        s = -mu_r * fn_el * r_eff / wr
+        tx, ty, tz = s * wrx, s * wry, s * wrz
+        tn = tx * nx + ty * ny + tz * nz      # no torsion: drop the part along the normal
+        tx -= tn * nx
+        ty -= tn * ny
+        tz -= tn * nz
+        return tx, ty, tz, -tx, -ty, -tz
+    return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+
+
+@njit(cache=True, error_model="numpy", inline="always", fastmath=True)
+def epsd(hroll, k, nx, ny, nz, wix, wiy, wiz, wjx, wjy, wjz, ai, aj, r_eff,
+         mu_r, eta_r, i_roll, fn_el, k_n, dt):
+    """Type C, elastic-plastic spring-dashpot (Ai, Chen, Rotter, Ooi 2011, Powder Technol.
+    206:269-282, model C).
+
+    Spring: M_k += -k_r dtheta_r on the rolling part of the relative rotation (the component
+    in the tangent plane), k_r = 2.25 k_n mu_r^2 R*^2 (Iwashita & Oda's stiffness, as in
+    Ai et al. and LIGGGHTS' epsd), capped at |M_k| <= mu_r R* F_n.  Dashpot while the
+    spring is below the cap: M_d = -eta_r 2 sqrt(I_r k_r) w_r (their critical-damping form,
+    I_r the equivalent rolling inertia); at the cap the dashpot is off (their f = 0).  A
+    pile at rest comes to a standstill instead of rocking as under type A.
+    """
+    wrx = wix - wjx
+    wry = wiy - wjy
+    wrz = wiz - wjz
+    wn = wrx * nx + wry * ny + wrz * nz      # twisting part: not resisted
+    wrx -= wn * nx
+    wry -= wn * ny
+    wrz -= wn * nz
+    kr = 2.25 * k_n * mu_r * mu_r * r_eff * r_eff
+    mx = hroll[k, 0]
+    my = hroll[k, 1]
+    mz = hroll[k, 2]
+    mn = mx * nx + my * ny + mz * nz          # keep the stored torque in the tangent plane
+    mx -= mn * nx
+    my -= mn * ny
+    mz -= mn * nz
+    mx -= kr * wrx * dt
+    my -= kr * wry * dt
+    mz -= kr * wrz * dt
+    cap = mu_r * r_eff * fn_el
+    m2 = mx * mx + my * my + mz * mz
+    cr = 0.0
+    if m2 > cap * cap:
+        ratio = cap / math.sqrt(m2)
+        mx *= ratio
+        my *= ratio
+        mz *= ratio
+    else:
+        cr = eta_r * 2.0 * math.sqrt(i_roll * kr)
+    hroll[k, 0] = mx
+    hroll[k, 1] = my
+    hroll[k, 2] = mz
+    tx = mx - cr * wrx
+    ty = my - cr * wry
+    tz = mz - cr * wrz
+    return tx, ty, tz, -tx, -ty, -tz
+
+
+ROLLING_LAWS = {"none": "no_rolling", "constant_torque": "constant_torque", "cdt": "cdt",
+                "epsd": "epsd"}
+ROLLING_NEEDS_HISTORY = {"none": False, "constant_torque": False, "cdt": False, "epsd": True}

@@ -1,0 +1,552 @@
+"""The time step: contact loops and velocity-Verlet integration, for one slot combination.
+
+This file is a template as well as a module.  The three ``# slot:`` import lines choose the
+contact laws; :mod:`dem.contact_model` writes a copy of this file with other imports for
+each combination a simulation asks for, so that every combination is one compiled,
+disk-cached kernel with the sub-laws inlined (Numba cannot cache a kernel that receives its
+sub-laws as function arguments or closure variables: it recompiles them in every process).
+Imported as it is, the module is the Hertz / history / cdt combination.
+
+Order of one step (velocity Verlet, as LIGGGHTS' nve/sphere):
+  1. half kick and drift of every particle (fused with 5 of the previous step);
+  2. walls moved to the new time;
+  3. neighbour lists rebuilt if the displacements could have closed the skin;
+  4. pair forces over the half list, written to per-thread buffers (no shared scatter);
+  5. per particle: buffers summed, gravity and wall contacts added, half kick.
+The chunks of a parallel loop are fixed by the thread count, so the same inputs and thread
+count give bit-identical results.
+"""
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from dem.contact.normal import hertz as normal_law  # slot: normal
+from dem.contact.tangential import history as tangential_law  # slot: tangential
+from dem.contact.rolling import cdt as rolling_law  # slot: rolling
+from dem.kernels.neighbours import balanced_chunks, build_pair_list, build_wall_list, carry_history
+from dem.kernels.walls import closest_point, to_wall_frame
+
+# columns of the per-pair-of-materials table
+E_EFF, G_EFF, BETA, MU, MU_R, DAMP_N, DAMP_T, ETA_R = 0, 1, 2, 3, 4, 5, 6, 7
+MAX_WALL_CONTACTS = 8      # simultaneous wall contacts kept per particle (history slots)
+
+
+@njit(cache=True, error_model="numpy", parallel=True, fastmath=True)
+def pair_forces(pos, vel, omg, rad, mass, mat, start, nbr, hist, hroll, chunks, table,
+                dt, fbuf, tbuf, counts, cidx, crow):
+    """Forces and torques of every pair in contact, into per-chunk buffers fbuf, tbuf.
+
+    Two passes per chunk: a branch-free sweep of the Verlet list that writes the indices of
+    the touching pairs into cidx/crow (half of the list entries touch, at random, so a
+    branch on it would be mispredicted every other entry), then the contact laws in one
+    flat loop over the touching pairs (measured faster than a loop per row, whose short
+    random trip counts cost more than they save).  cidx, crow (M,) int64 are scratch.
+    """
+    nchunk = chunks.shape[0] - 1
+    has_hroll = hroll.shape[0] > 0
+    for c in prange(nchunk):
+        fb = fbuf[c]
+        tb = tbuf[c]
+        base = start[chunks[c]]
+        m = base
+        for i in range(chunks[c], chunks[c + 1]):
+            xi, yi, zi, ri = pos[i, 0], pos[i, 1], pos[i, 2], rad[i]
+            for k in range(start[i], start[i + 1]):
+                j = nbr[k]
+                dx = xi - pos[j, 0]
+                dy = yi - pos[j, 1]
+                dz = zi - pos[j, 2]
+                rsum = ri + rad[j]
+                touching = dx * dx + dy * dy + dz * dz < rsum * rsum
+                cidx[m] = k
+                crow[m] = i
+                m += touching
+                # a contact that ended forgets its history (rare: one well-predicted branch)
+                stale = (hist[k, 0] != 0.0) | (hist[k, 1] != 0.0) | (hist[k, 2] != 0.0)
+                if has_hroll:
+                    stale |= (hroll[k, 0] != 0.0) | (hroll[k, 1] != 0.0) | (hroll[k, 2] != 0.0)
+                if stale & (not touching):
+                    for d in range(3):
+                        hist[k, d] = 0.0
+                        if has_hroll:
+                            hroll[k, d] = 0.0
+        counts[c, 0] = m - base
+        for q in range(base, m):
+            k = cidx[q]
+            i = crow[q]
+            j = nbr[k]
+            ri = rad[i]
+            rj = rad[j]
+            dx = pos[i, 0] - pos[j, 0]
+            dy = pos[i, 1] - pos[j, 1]
+            dz = pos[i, 2] - pos[j, 2]
+            rsum = ri + rj
+            d = math.sqrt(dx * dx + dy * dy + dz * dz)
+            inv = 1.0 / d
+            nx, ny, nz = dx * inv, dy * inv, dz * inv
+            delta = rsum - d
+            ai = ri - 0.5 * delta
+            aj = rj - 0.5 * delta
+            r_eff = ri * rj / rsum
+            m_eff = mass[i] * mass[j] / (mass[i] + mass[j])
+            mi = mat[i]
+            mj = mat[j]
+            e_eff = table[mi, mj, E_EFF]
+            g_eff = table[mi, mj, G_EFF]
+            # relative velocity of i's contact point with respect to j's
+            wx = ai * omg[i, 0] + aj * omg[j, 0]
+            wy = ai * omg[i, 1] + aj * omg[j, 1]
+            wz = ai * omg[i, 2] + aj * omg[j, 2]
+            vx = vel[i, 0] - vel[j, 0] - (wy * nz - wz * ny)
+            vy = vel[i, 1] - vel[j, 1] - (wz * nx - wx * nz)
+            vz = vel[i, 2] - vel[j, 2] - (wx * ny - wy * nx)
+            vn = vx * nx + vy * ny + vz * nz
+            vtx, vty, vtz = vx - vn * nx, vy - vn * ny, vz - vn * nz
+            fn, fn_el, kn = normal_law(delta, vn, r_eff, m_eff, e_eff, table[mi, mj, DAMP_N])
+            ftx, fty, ftz = tangential_law(hist, k, nx, ny, nz, vtx, vty, vtz, delta, r_eff,
+                                           m_eff, g_eff, table[mi, mj, DAMP_T],
+                                           table[mi, mj, MU], fn, dt)
+            # equivalent rolling inertia of the pair (spheres: I + m a^2 = 7/5 m a^2 each)
+            i_roll = 1.0 / (1.0 / (1.4 * mass[i] * ai * ai) + 1.0 / (1.4 * mass[j] * aj * aj))
+            tix, tiy, tiz, tjx, tjy, tjz = rolling_law(
+                hroll, k, nx, ny, nz, omg[i, 0], omg[i, 1], omg[i, 2], omg[j, 0], omg[j, 1],
+                omg[j, 2], ai, aj, r_eff, table[mi, mj, MU_R], table[mi, mj, ETA_R], i_roll,
+                fn_el, kn, dt)
+            fx = fn * nx + ftx
+            fy = fn * ny + fty
+            fz = fn * nz + ftz
+            fb[i, 0] += fx
+            fb[i, 1] += fy
+            fb[i, 2] += fz
+            fb[j, 0] -= fx
+            fb[j, 1] -= fy
+            fb[j, 2] -= fz
+            # n x ft; torque_i = -a_i n x ft, torque_j = -a_j n x ft
+            cx = ny * ftz - nz * fty
+            cy = nz * ftx - nx * ftz
+            cz = nx * fty - ny * ftx
+            tb[i, 0] += tix - ai * cx
+            tb[i, 1] += tiy - ai * cy
+            tb[i, 2] += tiz - ai * cz
+            tb[j, 0] += tjx - aj * cx
+            tb[j, 1] += tjy - aj * cy
+            tb[j, 2] += tjz - aj * cz
+
+
+@njit(cache=True, error_model="numpy", parallel=True, fastmath=True)
+def particle_update(mode, pos, vel, omg, rad, mass, inertia, mat, force, torque, fbuf, tbuf,
+                    gravity, dt, wstart, welem, etype, eparam, ewall, wstate, wmat, table,
+                    wslot, wnslot, whist, whroll, wforce_buf, wtorque_buf, pchunks, counts,
+                    pos_build, maxdisp, cand, cand_f):
+    """Per particle: sum pair buffers, add gravity and wall contacts, integrate.
+
+    mode 0: forces only; 1: forces then final half kick; 2: final half kick, then the next
+    step's half kick and drift (fused), tracking the displacement since the last list build.
+    """
+    nchunk = pchunks.shape[0] - 1
+    nbuf = fbuf.shape[0]
+    h = 0.5 * dt
+    has_hroll = whroll.shape[0] > 0
+    for c in prange(nchunk):
+        nwall = 0
+        dmax2 = 0.0
+        wfb = wforce_buf[c]
+        wtb = wtorque_buf[c]
+        ce = cand[c]
+        cf = cand_f[c]
+        for i in range(pchunks[c], pchunks[c + 1]):
+            mi = mass[i]
+            fx = mi * gravity[0]
+            fy = mi * gravity[1]
+            fz = mi * gravity[2]
+            tx = 0.0
+            ty = 0.0
+            tz = 0.0
+            for b in range(nbuf):
+                fx += fbuf[b, i, 0]
+                fy += fbuf[b, i, 1]
+                fz += fbuf[b, i, 2]
+                tx += tbuf[b, i, 0]
+                ty += tbuf[b, i, 1]
+                tz += tbuf[b, i, 2]
+                fbuf[b, i, 0] = 0.0
+                fbuf[b, i, 1] = 0.0
+                fbuf[b, i, 2] = 0.0
+                tbuf[b, i, 0] = 0.0
+                tbuf[b, i, 1] = 0.0
+                tbuf[b, i, 2] = 0.0
+            # ---- wall contacts: gather, drop duplicates across mesh edges, then forces
+            ri = rad[i]
+            ncand = 0
+            for kk in range(wstart[i], wstart[i + 1]):
+                e = welem[kk]
+                w = ewall[e]
+                if wstate[w, 21] == 0.0:
+                    continue
+                px, py, pz = to_wall_frame(wstate, w, pos[i, 0], pos[i, 1], pos[i, 2])
+                qx, qy, qz, nx, ny, nz, dist, edge = closest_point(etype[e], eparam[e],
+                                                                   px, py, pz)
+                if dist >= ri or ncand >= cand.shape[1]:
+                    continue
+                if wstate[w, 22] != 0.0:      # back to the world frame
+                    ax, ay, az = wstate[w, 12], wstate[w, 13], wstate[w, 14]
+                    qx, qy, qz = qx - ax, qy - ay, qz - az
+                    qx, qy, qz = (wstate[w, 3] * qx + wstate[w, 4] * qy + wstate[w, 5] * qz + ax,
+                                  wstate[w, 6] * qx + wstate[w, 7] * qy + wstate[w, 8] * qz + ay,
+                                  wstate[w, 9] * qx + wstate[w, 10] * qy + wstate[w, 11] * qz + az)
+                    nx, ny, nz = (wstate[w, 3] * nx + wstate[w, 4] * ny + wstate[w, 5] * nz,
+                                  wstate[w, 6] * nx + wstate[w, 7] * ny + wstate[w, 8] * nz,
+                                  wstate[w, 9] * nx + wstate[w, 10] * ny + wstate[w, 11] * nz)
+                qx += wstate[w, 0]
+                qy += wstate[w, 1]
+                qz += wstate[w, 2]
+                ce[ncand, 0] = e
+                ce[ncand, 1] = 1 if edge else 0
+                ce[ncand, 2] = 1        # kept
+                cf[ncand, 0] = qx
+                cf[ncand, 1] = qy
+                cf[ncand, 2] = qz
+                cf[ncand, 3] = nx
+                cf[ncand, 4] = ny
+                cf[ncand, 5] = nz
+                cf[ncand, 6] = dist
+                ncand += 1
+            for a in range(ncand):
+                # the same contact seen twice: an edge or rim contact of a wall that also
+                # touches this particle with a face, or two contacts of one wall at the same
+                # point with the same normal (a shared mesh edge, up to rounding)
+                wa = ewall[ce[a, 0]]
+                for b in range(ncand):
+                    if b == a or ce[b, 2] == 0 or ewall[ce[b, 0]] != wa:
+                        continue
+                    if ce[a, 1] == 1 and ce[b, 1] == 0:
+                        ce[a, 2] = 0
+                        break
+                    if b < a:
+                        same_n = (cf[a, 3] * cf[b, 3] + cf[a, 4] * cf[b, 4]
+                                  + cf[a, 5] * cf[b, 5]) > 1.0 - 1e-9
+                        gap2 = ((cf[a, 0] - cf[b, 0]) ** 2 + (cf[a, 1] - cf[b, 1]) ** 2
+                                + (cf[a, 2] - cf[b, 2]) ** 2)
+                        if same_n and (ce[a, 1] == 1 or gap2 < 1e-12 * ri * ri):
+                            ce[a, 2] = 0
+                            break
+            used = 0
+            nslot = wnslot[i]
+            nslot0 = nslot
+            for a in range(ncand):
+                if ce[a, 2] == 0:
+                    continue
+                e = ce[a, 0]
+                w = ewall[e]
+                s = -1
+                for t in range(nslot0):
+                    if wslot[i, t] == e:
+                        s = t
+                if s < 0:               # a new wall contact: claim a slot, zero history
+                    if nslot >= MAX_WALL_CONTACTS:
+                        continue        # more simultaneous wall contacts than slots
+                    s = nslot
+                    nslot += 1
+                    wslot[i, s] = e
+                    for d in range(3):
+                        whist[i, s, d] = 0.0
+                        if has_hroll:
+                            whroll[i, s, d] = 0.0
+                used |= 1 << s
+                nwall += 1
+                qx, qy, qz = cf[a, 0], cf[a, 1], cf[a, 2]
+                nx, ny, nz = cf[a, 3], cf[a, 4], cf[a, 5]
+                dist = cf[a, 6]
+                delta = ri - dist
+                p = table[mat[i], wmat[w]]
+                # wall velocity at the contact point (translation + rotation about its axis)
+                rx = qx - wstate[w, 12] - wstate[w, 0]
+                ry = qy - wstate[w, 13] - wstate[w, 1]
+                rz = qz - wstate[w, 14] - wstate[w, 2]
+                owx, owy, owz = wstate[w, 15], wstate[w, 16], wstate[w, 17]
+                vwx = wstate[w, 18] + owy * rz - owz * ry
+                vwy = wstate[w, 19] + owz * rx - owx * rz
+                vwz = wstate[w, 20] + owx * ry - owy * rx
+                vx = vel[i, 0] - dist * (omg[i, 1] * nz - omg[i, 2] * ny) - vwx
+                vy = vel[i, 1] - dist * (omg[i, 2] * nx - omg[i, 0] * nz) - vwy
+                vz = vel[i, 2] - dist * (omg[i, 0] * ny - omg[i, 1] * nx) - vwz
+                vn = vx * nx + vy * ny + vz * nz
+                vtx, vty, vtz = vx - vn * nx, vy - vn * ny, vz - vn * nz
+                fn, fn_el, kn = normal_law(delta, vn, ri, mi, p[E_EFF], p[DAMP_N])
+                hrow = whist[i]
+                ftx, fty, ftz = tangential_law(hrow, s, nx, ny, nz, vtx, vty, vtz, delta, ri, mi,
+                                               p[G_EFF], p[DAMP_T], p[MU], fn, dt)
+                if has_hroll:
+                    rrow = whroll[i]
+                else:
+                    rrow = whroll.reshape((0, 3))
+                tix, tiy, tiz, tjx, tjy, tjz = rolling_law(
+                    rrow, s, nx, ny, nz, omg[i, 0], omg[i, 1], omg[i, 2], owx, owy, owz,
+                    dist, 0.0, ri, p[MU_R], p[ETA_R], 1.4 * mi * dist * dist, fn_el, kn, dt)
+                cfx = fn * nx + ftx
+                cfy = fn * ny + fty
+                cfz = fn * nz + ftz
+                fx += cfx
+                fy += cfy
+                fz += cfz
+                cx = ny * ftz - nz * fty
+                cy = nz * ftx - nx * ftz
+                cz = nx * fty - ny * ftx
+                tx += tix - dist * cx
+                ty += tiy - dist * cy
+                tz += tiz - dist * cz
+                # reaction on the wall: force, and torque about the wall's reference point
+                wfb[w, 0] -= cfx
+                wfb[w, 1] -= cfy
+                wfb[w, 2] -= cfz
+                wtb[w, 0] -= ry * cfz - rz * cfy + tix
+                wtb[w, 1] -= rz * cfx - rx * cfz + tiy
+                wtb[w, 2] -= rx * cfy - ry * cfx + tiz
+            # contacts that ended lose their slot; the slots in use stay packed at the front
+            for t in range(nslot - 1, -1, -1):
+                if not (used >> t) & 1:
+                    last = nslot - 1
+                    if t != last:
+                        wslot[i, t] = wslot[i, last]
+                        for d in range(3):
+                            whist[i, t, d] = whist[i, last, d]
+                            if has_hroll:
+                                whroll[i, t, d] = whroll[i, last, d]
+                    wslot[i, last] = -1
+                    nslot -= 1
+            wnslot[i] = nslot
+            force[i, 0] = fx
+            force[i, 1] = fy
+            force[i, 2] = fz
+            torque[i, 0] = tx
+            torque[i, 1] = ty
+            torque[i, 2] = tz
+            if mode == 0:
+                continue
+            # ---- velocity Verlet: final half kick of this step
+            im = h / mi
+            ii = h / inertia[i]
+            vel[i, 0] += fx * im
+            vel[i, 1] += fy * im
+            vel[i, 2] += fz * im
+            omg[i, 0] += tx * ii
+            omg[i, 1] += ty * ii
+            omg[i, 2] += tz * ii
+            if mode == 1:
+                continue
+            # ---- next step: half kick and drift
+            vel[i, 0] += fx * im
+            vel[i, 1] += fy * im
+            vel[i, 2] += fz * im
+            omg[i, 0] += tx * ii
+            omg[i, 1] += ty * ii
+            omg[i, 2] += tz * ii
+            pos[i, 0] += dt * vel[i, 0]
+            pos[i, 1] += dt * vel[i, 1]
+            pos[i, 2] += dt * vel[i, 2]
+            ex = pos[i, 0] - pos_build[i, 0]
+            ey = pos[i, 1] - pos_build[i, 1]
+            ez = pos[i, 2] - pos_build[i, 2]
+            d2 = ex * ex + ey * ey + ez * ez
+            if d2 > dmax2:
+                dmax2 = d2
+        counts[c, 1] = nwall
+        maxdisp[c] = dmax2
+
+
+@njit(cache=True, error_model="numpy", parallel=True)
+def kick_drift(pos, vel, omg, mass, inertia, force, torque, dt, pchunks, pos_build, maxdisp):
+    """First half kick and drift of a step (only at the start of a run() call)."""
+    h = 0.5 * dt
+    for c in prange(pchunks.shape[0] - 1):
+        dmax2 = 0.0
+        for i in range(pchunks[c], pchunks[c + 1]):
+            im = h / mass[i]
+            ii = h / inertia[i]
+            for d in range(3):
+                vel[i, d] += force[i, d] * im
+                omg[i, d] += torque[i, d] * ii
+                pos[i, d] += dt * vel[i, d]
+            ex = pos[i, 0] - pos_build[i, 0]
+            ey = pos[i, 1] - pos_build[i, 1]
+            ez = pos[i, 2] - pos_build[i, 2]
+            d2 = ex * ex + ey * ey + ez * ez
+            if d2 > dmax2:
+                dmax2 = d2
+        maxdisp[c] = dmax2
+
+
+@njit(cache=True, error_model="numpy")
+def update_walls(t, dt, wstate, vel_t, vel_v, nseg, remove_t, axis_dir, omega):
+    """Move walls from t to t + dt: piecewise-constant velocity, rotation, removal."""
+    tm = t + 0.5 * dt
+    for w in range(wstate.shape[0]):
+        s = 0
+        for k in range(nseg[w]):
+            if vel_t[w, k] <= tm:
+                s = k
+        vx, vy, vz = 0.0, 0.0, 0.0
+        if nseg[w] > 0 and vel_t[w, 0] <= tm:
+            vx, vy, vz = vel_v[w, s, 0], vel_v[w, s, 1], vel_v[w, s, 2]
+        wstate[w, 18] = vx
+        wstate[w, 19] = vy
+        wstate[w, 20] = vz
+        wstate[w, 0] += vx * dt
+        wstate[w, 1] += vy * dt
+        wstate[w, 2] += vz * dt
+        wstate[w, 21] = 1.0 if t + dt < remove_t[w] else 0.0
+        if omega[w] != 0.0:
+            theta = wstate[w, 23] + omega[w] * dt
+            wstate[w, 23] = theta
+            ux, uy, uz = axis_dir[w, 0], axis_dir[w, 1], axis_dir[w, 2]
+            cs = math.cos(theta)
+            sn = math.sin(theta)
+            oc = 1.0 - cs
+            # Rodrigues' rotation matrix, row-major
+            wstate[w, 3] = cs + ux * ux * oc
+            wstate[w, 4] = ux * uy * oc - uz * sn
+            wstate[w, 5] = ux * uz * oc + uy * sn
+            wstate[w, 6] = uy * ux * oc + uz * sn
+            wstate[w, 7] = cs + uy * uy * oc
+            wstate[w, 8] = uy * uz * oc - ux * sn
+            wstate[w, 9] = uz * ux * oc - uy * sn
+            wstate[w, 10] = uz * uy * oc + ux * sn
+            wstate[w, 11] = cs + uz * uz * oc
+            wstate[w, 15] = omega[w] * ux
+            wstate[w, 16] = omega[w] * uy
+            wstate[w, 17] = omega[w] * uz
+            wstate[w, 22] = 1.0
+
+
+@njit(cache=True, error_model="numpy")
+def _wall_shift(wstate, wbuild, extent):
+    """Largest displacement of any wall surface point since the last list build (m)."""
+    m = 0.0
+    for w in range(wstate.shape[0]):
+        dx = wstate[w, 0] - wbuild[w, 0]
+        dy = wstate[w, 1] - wbuild[w, 1]
+        dz = wstate[w, 2] - wbuild[w, 2]
+        d = math.sqrt(dx * dx + dy * dy + dz * dz) + abs(wstate[w, 23] - wbuild[w, 3]) * extent[w]
+        if d > m:
+            m = d
+    return m
+
+
+@njit(cache=True, error_model="numpy")
+def _pair_chunks(pos, rad, start, nbr, nchunks):
+    """Row boundaries giving each thread about the same work: a list entry costs 1, a
+    touching pair 3 more (the dense bottom of a bed would otherwise load one thread)."""
+    n = start.shape[0] - 1
+    cum = np.empty(n + 1, np.int64)
+    cum[0] = 0
+    for i in range(n):
+        w = start[i + 1] - start[i]
+        for k in range(start[i], start[i + 1]):
+            j = nbr[k]
+            d2 = ((pos[i, 0] - pos[j, 0]) ** 2 + (pos[i, 1] - pos[j, 1]) ** 2
+                  + (pos[i, 2] - pos[j, 2]) ** 2)
+            if d2 < (rad[i] + rad[j]) ** 2:
+                w += 3
+        cum[i + 1] = cum[i] + w
+    return balanced_chunks(cum, nchunks)
+
+
+@njit(cache=True, error_model="numpy")
+def _particle_chunks(wstart, nchunks):
+    """Particle boundaries of equal work: a particle costs 1, a wall candidate 4 more."""
+    n = wstart.shape[0] - 1
+    cum = np.empty(n + 1, np.int64)
+    for i in range(n + 1):
+        cum[i] = i + 4 * wstart[i]
+    return balanced_chunks(cum, nchunks)
+
+
+@njit(cache=True, error_model="numpy")
+def advance(nsteps, t, dt, forces_valid, gravity, skin, pos, vel, omg, rad, mass, inertia,
+            mat, force, torque, table, start, nbr, hist, hroll, pos_build, etype, eparam,
+            ewall, wstate, wmat, wvel_t, wvel_v, wnseg, wremove, waxis, womega, wextent,
+            wbuild, wstart, welem, wslot, wnslot, whist, whroll, wforce, wtorque, nthreads, need_hroll,
+            stats):
+    """Advance nsteps steps of dt seconds from time t; returns the (possibly rebuilt) lists.
+
+    stats (out, float64): [0] pair contacts, [1] wall contacts at the last step,
+    [2] list rebuilds during the call.
+    """
+    n = pos.shape[0]
+    nw = wstate.shape[0]
+    rmax = 0.0
+    for i in range(n):
+        if rad[i] > rmax:
+            rmax = rad[i]
+    nbuf = nthreads
+    fbuf = np.zeros((nbuf, n, 3))
+    tbuf = np.zeros((nbuf, n, 3))
+    wfb = np.zeros((nthreads, nw, 3))
+    wtb = np.zeros((nthreads, nw, 3))
+    counts = np.zeros((nthreads, 2), np.int64)
+    maxdisp = np.zeros(nthreads)
+    cand = np.zeros((nthreads, 4 * MAX_WALL_CONTACTS, 3), np.int64)
+    cand_f = np.zeros((nthreads, 4 * MAX_WALL_CONTACTS, 7))
+    pchunks = _particle_chunks(wstart, nthreads)
+    chunks = _pair_chunks(pos, rad, start, nbr, nthreads)
+    cidx = np.empty(nbr.shape[0], np.int64)
+    crow = np.empty(nbr.shape[0], np.int64)
+    rebuilds = 0
+    has_hroll = need_hroll
+
+    for step in range(-1 if not forces_valid else 0, nsteps):
+        if step >= 0:
+            if step == 0:
+                kick_drift(pos, vel, omg, mass, inertia, force, torque, dt, pchunks,
+                           pos_build, maxdisp)
+            update_walls(t, dt, wstate, wvel_t, wvel_v, wnseg, wremove, waxis, womega)
+            t += dt
+        dmax = math.sqrt(maxdisp.max())
+        wshift = _wall_shift(wstate, wbuild, wextent) if nw > 0 else 0.0
+        if step < 0 or max(2.0 * dmax, dmax + wshift) > skin:
+            new_start, new_nbr = build_pair_list(pos, rad, skin, rmax)
+            new_hist = np.zeros((new_nbr.shape[0], 3))
+            carry_history(start, nbr, hist, new_start, new_nbr, new_hist)
+            if has_hroll:
+                new_hroll = np.zeros((new_nbr.shape[0], 3))
+                carry_history(start, nbr, hroll, new_start, new_nbr, new_hroll)
+                hroll = new_hroll
+            start, nbr, hist = new_start, new_nbr, new_hist
+            wstart, welem = build_wall_list(pos, rad, skin, etype, eparam, ewall, wstate)
+            pos_build[:, :] = pos
+            for w in range(nw):
+                wbuild[w, 0] = wstate[w, 0]
+                wbuild[w, 1] = wstate[w, 1]
+                wbuild[w, 2] = wstate[w, 2]
+                wbuild[w, 3] = wstate[w, 23]
+            maxdisp[:] = 0.0
+            chunks = _pair_chunks(pos, rad, start, nbr, nthreads)
+            pchunks = _particle_chunks(wstart, nthreads)
+            cidx = np.empty(nbr.shape[0], np.int64)
+            crow = np.empty(nbr.shape[0], np.int64)
+            rebuilds += 1
+        # the set-up evaluation (step -1) reads the contact history without advancing it
+        dt_hist = 0.0 if step < 0 else dt
+        pair_forces(pos, vel, omg, rad, mass, mat, start, nbr, hist, hroll, chunks, table,
+                    dt_hist, fbuf, tbuf, counts, cidx, crow)
+        wfb[:, :, :] = 0.0
+        wtb[:, :, :] = 0.0
+        mode = 0 if step < 0 else (1 if step == nsteps - 1 else 2)
+        particle_update(mode, pos, vel, omg, rad, mass, inertia, mat, force, torque, fbuf,
+                        tbuf, gravity, dt_hist, wstart, welem, etype, eparam, ewall, wstate, wmat,
+                        table, wslot, wnslot, whist, whroll, wfb, wtb, pchunks, counts, pos_build,
+                        maxdisp, cand, cand_f)
+        for w in range(nw):
+            for d in range(3):
+                s1 = 0.0
+                s2 = 0.0
+                for c in range(nthreads):
+                    s1 += wfb[c, w, d]
+                    s2 += wtb[c, w, d]
+                wforce[w, d] = s1
+                wtorque[w, d] = s2
+    stats[0] = counts[:, 0].sum()
+    stats[1] = counts[:, 1].sum()
+    stats[2] = rebuilds
+    return t, start, nbr, hist, hroll, wstart, welem

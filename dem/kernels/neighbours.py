@@ -1,0 +1,214 @@
+"""Verlet neighbour lists in O(N): cell binning, half pair list, wall candidate list (njit).
+
+The pair list is a half list in CSR form: row i holds the j > i whose surfaces are within
+the skin distance, sorted by j.  The contact history lives beside the list (one row per
+pair), and :func:`carry_history` moves it to the rebuilt list.  The list is rebuilt when the
+largest displacement since the last build could let two surfaces close the skin.
+
+Bit-reproducibility: rows are built per particle and sorted, so the list does not depend on
+the number of threads.
+"""
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from dem.kernels.walls import closest_point, to_wall_frame
+
+MAX_CELLS = 1 << 22
+
+
+@njit(cache=True, error_model="numpy")
+def _grid(pos, cell_min):
+    """Cell size, origin and dimensions covering all positions (at least cell_min wide)."""
+    n = pos.shape[0]
+    lo = np.empty(3)
+    hi = np.empty(3)
+    for d in range(3):
+        lo[d] = pos[0, d]
+        hi[d] = pos[0, d]
+    for i in range(1, n):
+        for d in range(3):
+            v = pos[i, d]
+            if v < lo[d]:
+                lo[d] = v
+            if v > hi[d]:
+                hi[d] = v
+    size = cell_min
+    while True:
+        dims = np.empty(3, np.int64)
+        total = 1
+        for d in range(3):
+            dims[d] = max(1, int((hi[d] - lo[d]) / size) + 1)
+            total *= dims[d]
+        if total <= MAX_CELLS:
+            return size, lo, dims
+        size *= 1.5   # particles far apart (one flying off): coarser cells, still O(N) here
+
+
+@njit(cache=True, error_model="numpy")
+def _bin(pos, size, lo, dims):
+    """Counting sort of particles into cells: (cell of each particle, cell start, order)."""
+    n = pos.shape[0]
+    ncell = dims[0] * dims[1] * dims[2]
+    cell = np.empty(n, np.int64)
+    count = np.zeros(ncell + 1, np.int64)
+    for i in range(n):
+        cx = min(int((pos[i, 0] - lo[0]) / size), dims[0] - 1)
+        cy = min(int((pos[i, 1] - lo[1]) / size), dims[1] - 1)
+        cz = min(int((pos[i, 2] - lo[2]) / size), dims[2] - 1)
+        c = (cz * dims[1] + cy) * dims[0] + cx
+        cell[i] = c
+        count[c + 1] += 1
+    for c in range(ncell):
+        count[c + 1] += count[c]
+    fill = count[:-1].copy()
+    order = np.empty(n, np.int64)
+    for i in range(n):
+        c = cell[i]
+        order[fill[c]] = i
+        fill[c] += 1
+    return cell, count, order
+
+
+@njit(cache=True, error_model="numpy", parallel=True)
+def _scan_pairs(pos, rad, skin, size, dims, cell, cstart, order, start, nbr, fill_pass):
+    n = pos.shape[0]
+    nx, ny = dims[0], dims[1]
+    for i in prange(n):
+        c = cell[i]
+        cx = c % nx
+        cy = (c // nx) % ny
+        cz = c // (nx * ny)
+        xi, yi, zi, ri = pos[i, 0], pos[i, 1], pos[i, 2], rad[i]
+        k = start[i] if fill_pass else 0
+        for dz in range(-1, 2):
+            z = cz + dz
+            if z < 0 or z >= dims[2]:
+                continue
+            for dy in range(-1, 2):
+                y = cy + dy
+                if y < 0 or y >= ny:
+                    continue
+                for dx in range(-1, 2):
+                    x = cx + dx
+                    if x < 0 or x >= nx:
+                        continue
+                    cc = (z * ny + y) * nx + x
+                    for m in range(cstart[cc], cstart[cc + 1]):
+                        j = order[m]
+                        if j <= i:
+                            continue
+                        ex = pos[j, 0] - xi
+                        ey = pos[j, 1] - yi
+                        ez = pos[j, 2] - zi
+                        cut = ri + rad[j] + skin
+                        if ex * ex + ey * ey + ez * ez < cut * cut:
+                            if fill_pass:
+                                nbr[k] = j
+                            k += 1
+        if fill_pass:
+            # insertion sort of the row: a deterministic order, independent of cell layout
+            a = start[i]
+            for p in range(a + 1, k):
+                v = nbr[p]
+                q = p - 1
+                while q >= a and nbr[q] > v:
+                    nbr[q + 1] = nbr[q]
+                    q -= 1
+                nbr[q + 1] = v
+        else:
+            start[i + 1] = k
+
+
+@njit(cache=True, error_model="numpy")
+def build_pair_list(pos, rad, skin, rmax):
+    """Half neighbour list (start (N+1,), nbr (M,)) of pairs closer than r_i + r_j + skin."""
+    n = pos.shape[0]
+    start = np.zeros(n + 1, np.int64)
+    if n == 0:
+        return start, np.empty(0, np.int64)
+    size, lo, dims = _grid(pos, 2.0 * rmax + skin)
+    cell, cstart, order = _bin(pos, size, lo, dims)
+    dummy = np.empty(0, np.int64)
+    _scan_pairs(pos, rad, skin, size, dims, cell, cstart, order, start, dummy, False)
+    for i in range(n):
+        start[i + 1] += start[i]
+    nbr = np.empty(start[n], np.int64)
+    _scan_pairs(pos, rad, skin, size, dims, cell, cstart, order, start, nbr, True)
+    return start, nbr
+
+
+@njit(cache=True, error_model="numpy", parallel=True)
+def carry_history(old_start, old_nbr, old_hist, new_start, new_nbr, new_hist):
+    """Copy each pair's history row from the old list to the new one (both rows sorted by j).
+
+    Pairs new to the list start from zero history; pairs that left it lose theirs (they were
+    out of contact anyway, their history was already zero).
+    """
+    n = new_start.shape[0] - 1
+    width = new_hist.shape[1]
+    for i in prange(n):
+        a = old_start[i]
+        b = old_start[i + 1] if i + 1 < old_start.shape[0] else a
+        for k in range(new_start[i], new_start[i + 1]):
+            j = new_nbr[k]
+            while a < b and old_nbr[a] < j:
+                a += 1
+            if a < b and old_nbr[a] == j:
+                for d in range(width):
+                    new_hist[k, d] = old_hist[a, d]
+            else:
+                for d in range(width):
+                    new_hist[k, d] = 0.0
+
+
+@njit(cache=True, error_model="numpy")
+def balanced_chunks(start, nchunks):
+    """Row boundaries (nchunks + 1,) splitting a CSR list into chunks of about equal pairs."""
+    n = start.shape[0] - 1
+    b = np.empty(nchunks + 1, np.int64)
+    b[0] = 0
+    total = start[n]
+    row = 0
+    for c in range(1, nchunks):
+        target = (total * c) // nchunks
+        while row < n and start[row] < target:
+            row += 1
+        b[c] = row
+    b[nchunks] = n
+    return b
+
+
+@njit(cache=True, error_model="numpy", parallel=True)
+def _scan_walls(pos, rad, skin, etype, eparam, ewall, wstate, start, elems, fill_pass):
+    n = pos.shape[0]
+    ne = etype.shape[0]
+    for i in prange(n):
+        k = start[i] if fill_pass else 0
+        for e in range(ne):
+            w = ewall[e]
+            if wstate[w, 21] == 0.0:
+                continue
+            px, py, pz = to_wall_frame(wstate, w, pos[i, 0], pos[i, 1], pos[i, 2])
+            r = closest_point(etype[e], eparam[e], px, py, pz)
+            if r[6] < rad[i] + skin:
+                if fill_pass:
+                    elems[k] = e
+                k += 1
+        if not fill_pass:
+            start[i + 1] = k
+
+
+@njit(cache=True, error_model="numpy")
+def build_wall_list(pos, rad, skin, etype, eparam, ewall, wstate):
+    """Per particle (CSR), the wall elements of active walls within radius + skin."""
+    n = pos.shape[0]
+    start = np.zeros(n + 1, np.int64)
+    dummy = np.empty(0, np.int64)
+    _scan_walls(pos, rad, skin, etype, eparam, ewall, wstate, start, dummy, False)
+    for i in range(n):
+        start[i + 1] += start[i]
+    elems = np.empty(start[n], np.int64)
+    _scan_walls(pos, rad, skin, etype, eparam, ewall, wstate, start, elems, True)
+    return start, elems

@@ -1,0 +1,220 @@
+"""Closest points on wall elements (njit).
+
+A wall is made of elements; each element is one row of a (n, 16) float64 parameter table and
+an integer type code.  In the element's own (reference) frame:
+
+PLANE     p0[0:3] n[3:6]                       infinite, one-sided half-space z' >= 0
+RECT      c[0:3] u[3:6] v[6:9] hu[9] hv[10] n[11:14]   finite rectangle, both faces
+CYLINDER  a[0:3] d[3:6] R[6] s0[7] s1[8]       lateral surface a + s d, s0 <= s <= s1
+CONE      a[0:3] d[3:6] r0[6] r1[7] s0[8] s1[9] frustum, radius r0 at s0 to r1 at s1
+DISK      c[0:3] n[3:6] rin[6] rout[7]         flat annulus (rin = 0: a disk)
+TRIANGLE  v0[0:3] v1[3:6] v2[6:9] n[9:12]      one facet of a mesh, both faces
+
+:func:`closest_point` returns the point q on the element nearest to p, the unit normal
+pointing from the surface to p, the distance (signed for the one-sided plane) and whether q
+lies on an edge or rim (used to avoid counting a mesh contact twice across a shared edge).
+Lengths in metres.
+"""
+import math
+
+import numpy as np
+from numba import njit
+
+PLANE = 0
+RECT = 1
+CYLINDER = 2
+CONE = 3
+DISK = 4
+TRIANGLE = 5
+N_PARAMS = 16
+
+
+@njit(cache=True, error_model="numpy", inline="always", fastmath=True)
+def _clamp(x, lo, hi):
+    if x < lo:
+        return lo, True
+    if x > hi:
+        return hi, True
+    return x, False
+
+
+@njit(cache=True, error_model="numpy", inline="always", fastmath=True)
+def _finish(px, py, pz, qx, qy, qz, fnx, fny, fnz, edge):
+    """Normal and distance from q to p; (fnx, fny, fnz) is the fallback when p lies on q."""
+    dx = px - qx
+    dy = py - qy
+    dz = pz - qz
+    dist = math.sqrt(dx * dx + dy * dy + dz * dz)
+    if dist > 1e-300:
+        inv = 1.0 / dist
+        return qx, qy, qz, dx * inv, dy * inv, dz * inv, dist, edge
+    return qx, qy, qz, fnx, fny, fnz, 0.0, edge
+
+
+@njit(cache=True, error_model="numpy", inline="always", fastmath=True)
+def _radial(px, py, pz, ax, ay, az, dx, dy, dz):
+    """Axial coordinate s, radial distance rho and radial unit vector of p about an axis."""
+    rx = px - ax
+    ry = py - ay
+    rz = pz - az
+    s = rx * dx + ry * dy + rz * dz
+    rx -= s * dx
+    ry -= s * dy
+    rz -= s * dz
+    rho = math.sqrt(rx * rx + ry * ry + rz * rz)
+    if rho > 1e-300:
+        return s, rho, rx / rho, ry / rho, rz / rho
+    # on the axis: any radial direction perpendicular to d will do
+    if abs(dx) < 0.9:
+        ex, ey, ez = 0.0, -dz, dy
+    else:
+        ex, ey, ez = dz, 0.0, -dx
+    n = math.sqrt(ex * ex + ey * ey + ez * ez)
+    return s, 0.0, ex / n, ey / n, ez / n
+
+
+@njit(cache=True, error_model="numpy", fastmath=True, inline="always")
+def _triangle(px, py, pz, p):
+    """Closest point on a triangle (Ericson, Real-Time Collision Detection, 5.1.5)."""
+    ax, ay, az = p[0], p[1], p[2]
+    bx, by, bz = p[3], p[4], p[5]
+    cx, cy, cz = p[6], p[7], p[8]
+    abx, aby, abz = bx - ax, by - ay, bz - az
+    acx, acy, acz = cx - ax, cy - ay, cz - az
+    apx, apy, apz = px - ax, py - ay, pz - az
+    d1 = abx * apx + aby * apy + abz * apz
+    d2 = acx * apx + acy * apy + acz * apz
+    if d1 <= 0.0 and d2 <= 0.0:
+        return ax, ay, az, True
+    bpx, bpy, bpz = px - bx, py - by, pz - bz
+    d3 = abx * bpx + aby * bpy + abz * bpz
+    d4 = acx * bpx + acy * bpy + acz * bpz
+    if d3 >= 0.0 and d4 <= d3:
+        return bx, by, bz, True
+    vc = d1 * d4 - d3 * d2
+    if vc <= 0.0 and d1 >= 0.0 and d3 <= 0.0:
+        v = d1 / (d1 - d3)
+        return ax + v * abx, ay + v * aby, az + v * abz, True
+    cpx, cpy, cpz = px - cx, py - cy, pz - cz
+    d5 = abx * cpx + aby * cpy + abz * cpz
+    d6 = acx * cpx + acy * cpy + acz * cpz
+    if d6 >= 0.0 and d5 <= d6:
+        return cx, cy, cz, True
+    vb = d5 * d2 - d1 * d6
+    if vb <= 0.0 and d2 >= 0.0 and d6 <= 0.0:
+        w = d2 / (d2 - d6)
+        return ax + w * acx, ay + w * acy, az + w * acz, True
+    va = d3 * d6 - d5 * d4
+    if va <= 0.0 and (d4 - d3) >= 0.0 and (d5 - d6) >= 0.0:
+        w = (d4 - d3) / ((d4 - d3) + (d5 - d6))
+        return bx + w * (cx - bx), by + w * (cy - by), bz + w * (cz - bz), True
+    denom = 1.0 / (va + vb + vc)
+    v = vb * denom
+    w = vc * denom
+    return (ax + abx * v + acx * w, ay + aby * v + acy * w, az + abz * v + acz * w, False)
+
+
+@njit(cache=True, error_model="numpy", fastmath=True, inline="always")
+def closest_point(etype, p, px, py, pz):
+    """(qx, qy, qz, nx, ny, nz, dist, on_edge) of point p against element parameters p."""
+    if etype == PLANE:
+        nx, ny, nz = p[3], p[4], p[5]
+        d = (px - p[0]) * nx + (py - p[1]) * ny + (pz - p[2]) * nz
+        return px - d * nx, py - d * ny, pz - d * nz, nx, ny, nz, d, False
+    if etype == CYLINDER:
+        s, rho, ex, ey, ez = _radial(px, py, pz, p[0], p[1], p[2], p[3], p[4], p[5])
+        sc, edge = _clamp(s, p[7], p[8])
+        R = p[6]
+        qx = p[0] + sc * p[3] + R * ex
+        qy = p[1] + sc * p[4] + R * ey
+        qz = p[2] + sc * p[5] + R * ez
+        sgn = 1.0 if rho >= R else -1.0
+        return _finish(px, py, pz, qx, qy, qz, sgn * ex, sgn * ey, sgn * ez, edge)
+    if etype == DISK:
+        nx, ny, nz = p[3], p[4], p[5]
+        rx, ry, rz = px - p[0], py - p[1], pz - p[2]
+        h = rx * nx + ry * ny + rz * nz
+        rx -= h * nx
+        ry -= h * ny
+        rz -= h * nz
+        rho = math.sqrt(rx * rx + ry * ry + rz * rz)
+        rc, edge = _clamp(rho, p[6], p[7])
+        if rho > 1e-300:
+            f = rc / rho
+        else:   # on the axis: over a hole, the nearest rim point lies in any direction
+            f = rc
+            if abs(nx) < 0.9:
+                rx, ry, rz = 0.0, -nz, ny
+            else:
+                rx, ry, rz = nz, 0.0, -nx
+            ln = math.sqrt(rx * rx + ry * ry + rz * rz)
+            rx, ry, rz = rx / ln, ry / ln, rz / ln
+        sgn = 1.0 if h >= 0.0 else -1.0
+        return _finish(px, py, pz, p[0] + f * rx, p[1] + f * ry, p[2] + f * rz,
+                       sgn * nx, sgn * ny, sgn * nz, edge)
+    if etype == CONE:
+        s, rho, ex, ey, ez = _radial(px, py, pz, p[0], p[1], p[2], p[3], p[4], p[5])
+        s0, s1, r0, r1 = p[8], p[9], p[6], p[7]
+        ls = s1 - s0
+        lr = r1 - r0
+        t = ((s - s0) * ls + (rho - r0) * lr) / (ls * ls + lr * lr)
+        t, edge = _clamp(t, 0.0, 1.0)
+        sq = s0 + t * ls
+        rq = r0 + t * lr
+        qx = p[0] + sq * p[3] + rq * ex
+        qy = p[1] + sq * p[4] + rq * ey
+        qz = p[2] + sq * p[5] + rq * ez
+        # fallback normal: the cone's surface normal in the (s, rho) plane
+        ln = math.sqrt(ls * ls + lr * lr)
+        ns, nr = -lr / ln, ls / ln
+        return _finish(px, py, pz, qx, qy, qz, ns * p[3] + nr * ex, ns * p[4] + nr * ey,
+                       ns * p[5] + nr * ez, edge)
+    if etype == RECT:
+        rx, ry, rz = px - p[0], py - p[1], pz - p[2]
+        a, ea = _clamp(rx * p[3] + ry * p[4] + rz * p[5], -p[9], p[9])
+        b, eb = _clamp(rx * p[6] + ry * p[7] + rz * p[8], -p[10], p[10])
+        h = rx * p[11] + ry * p[12] + rz * p[13]
+        sgn = 1.0 if h >= 0.0 else -1.0
+        return _finish(px, py, pz, p[0] + a * p[3] + b * p[6], p[1] + a * p[4] + b * p[7],
+                       p[2] + a * p[5] + b * p[8], sgn * p[11], sgn * p[12], sgn * p[13],
+                       ea or eb)
+    # TRIANGLE
+    qx, qy, qz, edge = _triangle(px, py, pz, p)
+    h = (px - p[0]) * p[9] + (py - p[1]) * p[10] + (pz - p[2]) * p[11]
+    sgn = 1.0 if h >= 0.0 else -1.0
+    return _finish(px, py, pz, qx, qy, qz, sgn * p[9], sgn * p[10], sgn * p[11], edge)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def to_wall_frame(wstate, w, px, py, pz):
+    """World point -> the wall's reference frame (undo its translation and rotation)."""
+    ax, ay, az = wstate[w, 12], wstate[w, 13], wstate[w, 14]
+    x = px - wstate[w, 0] - ax
+    y = py - wstate[w, 1] - ay
+    z = pz - wstate[w, 2] - az
+    if wstate[w, 22] == 0.0:
+        return x + ax, y + ay, z + az
+    # R^T (p - a - disp) + a, with R stored row-major in wstate[w, 3:12]
+    return (wstate[w, 3] * x + wstate[w, 6] * y + wstate[w, 9] * z + ax,
+            wstate[w, 4] * x + wstate[w, 7] * y + wstate[w, 10] * z + ay,
+            wstate[w, 5] * x + wstate[w, 8] * y + wstate[w, 11] * z + az)
+
+
+@njit(cache=True, error_model="numpy")
+def wall_overlaps(pos, rad, etype, eparam, ewall, wstate):
+    """Largest overlap (m) of each particle with any element of an active wall, and which."""
+    n = pos.shape[0]
+    over = np.zeros(n)
+    which = np.full(n, -1, np.int64)
+    for i in range(n):
+        for e in range(etype.shape[0]):
+            w = ewall[e]
+            if wstate[w, 21] == 0.0:
+                continue
+            px, py, pz = to_wall_frame(wstate, w, pos[i, 0], pos[i, 1], pos[i, 2])
+            r = closest_point(etype[e], eparam[e], px, py, pz)
+            o = rad[i] - r[6]
+            if o > over[i]:
+                over[i] = o
+                which[i] = e
+    return over, which

@@ -1,0 +1,594 @@
+"""The simulation: materials, walls, particles, the step pipeline and its recorders.
+
+Reads like a lab protocol::
+
+    sim = dem.Simulation(gravity=(0, 0, -9.81))
+    seed = sim.add_material("seed", density=1063.0, shear_modulus=1.32e7, poisson=0.19)
+    sim.set_interaction(seed, seed, restitution=0.3, friction=0.4, rolling_friction=0.05)
+    sim.add_spheres(seed, positions=P, radii=R)
+    sim.add_wall(dem.Plane(point=(0, 0, 0), normal=(0, 0, 1)), seed)
+    sim.set_time_step(fraction=0.2)
+    sim.run_until_settled(max_time=1.0)
+
+SI units throughout.  Positions, velocities and the other per-particle arrays are in
+insertion order.  ``print(sim)`` shows the step pipeline.
+"""
+from __future__ import annotations
+
+import math
+import os
+import time as _time
+from dataclasses import dataclass
+
+import numpy as np
+
+from dem.contact_model import ContactModel
+from dem.errors import DemInputError
+from dem.kernels import contact_loops as _cl
+from dem.kernels import energy as _energy
+from dem.kernels import walls as _kw
+from dem.materials import Interaction, Material, pair_table, rayleigh_time
+from dem.walls import Geometry, Wall
+
+# the Rayleigh time bounds the stable step: a larger step is refused, not warned about
+MAX_RAYLEIGH_FRACTION = 1.0
+_KW = _cl.MAX_WALL_CONTACTS
+_WSTATE_WIDTH = 24
+
+
+@dataclass
+class RunStats:
+    steps: int = 0
+    rebuilds: int = 0
+    wall_seconds: float = 0.0
+
+
+class Simulation:
+    """A DEM simulation of spheres and walls.
+
+    gravity: (3,) m/s^2.  skin: Verlet skin of the neighbour lists (m); default half the
+    smallest particle radius at the first run.  contact_model: a :class:`ContactModel`;
+    the rolling law may instead be named per interaction (all must agree).  threads: number
+    of Numba threads (default: Numba's setting).
+    """
+
+    def __init__(self, gravity=(0.0, 0.0, -9.81), skin: float | None = None,
+                 contact_model: ContactModel | None = None, threads: int | None = None):
+        g = np.asarray(gravity, dtype=float).reshape(-1)
+        if g.shape != (3,) or not np.all(np.isfinite(g)):
+            raise DemInputError(f"gravity must be three finite numbers (m/s^2), got {gravity!r}")
+        self.gravity = g
+        if skin is not None and not (float(skin) > 0):
+            raise DemInputError(f"skin = {skin!r} must be > 0 (m)")
+        self.skin = None if skin is None else float(skin)
+        self._model = contact_model
+        self._model_from_interaction: str | None = None
+        self.threads = threads
+        self.materials: list[Material] = []
+        self.interactions: dict[tuple[int, int], Interaction] = {}
+        self.walls: list[Wall] = []
+        self.time = 0.0
+        self._dt: float | None = None
+        self.stats = RunStats()
+        self.recorders: list[list] = []     # [interval s, callback, next time s]
+        self.history: dict[str, list] = {}
+        n = 0
+        self._pos = np.zeros((n, 3))
+        self._vel = np.zeros((n, 3))
+        self._omg = np.zeros((n, 3))
+        self._rad = np.zeros(n)
+        self._mass = np.zeros(n)
+        self._inertia = np.zeros(n)
+        self._mat = np.zeros(n, np.int64)
+        self._force = np.zeros((n, 3))
+        self._torque = np.zeros((n, 3))
+        self._pos_build = np.zeros((n, 3))
+        self._start = np.zeros(1, np.int64)
+        self._nbr = np.zeros(0, np.int64)
+        self._hist = np.zeros((0, 3))
+        self._hroll = np.zeros((0, 3))
+        self._wslot = np.full((n, _KW), -1, np.int64)
+        self._wnslot = np.zeros(n, np.int64)
+        self._whist = np.zeros((n, _KW, 3))
+        self._whroll = np.zeros((0, _KW, 3))
+        self._wstart = np.zeros(1, np.int64)
+        self._welem = np.zeros(0, np.int64)
+        self._wstate = np.zeros((0, _WSTATE_WIDTH))
+        self._wbuild = np.zeros((0, 4))
+        self._wforce = np.zeros((0, 3))
+        self._wtorque = np.zeros((0, 3))
+        self._stats = np.zeros(3)
+        self._checked_upto = 0
+        self._forces_valid = False
+        self._walls_dirty = True
+
+    # ------------------------------------------------------------------ set-up
+    def add_material(self, name: str, density: float, shear_modulus: float, poisson: float) -> Material:
+        """A material: density (kg/m^3), shear modulus (Pa), Poisson's ratio in [0, 0.5)."""
+        if any(m.name == name for m in self.materials):
+            raise DemInputError(f"material {name!r} already exists")
+        m = Material(name, density, shear_modulus, poisson, index=len(self.materials))
+        self.materials.append(m)
+        return m
+
+    def _material(self, m) -> Material:
+        if isinstance(m, Material) and 0 <= m.index < len(self.materials) and self.materials[m.index] is m:
+            return m
+        if isinstance(m, str):
+            for mat in self.materials:
+                if mat.name == m:
+                    return mat
+        raise DemInputError(f"unknown material {m!r}; materials: {[x.name for x in self.materials]}")
+
+    def set_interaction(self, m1, m2, restitution: float, friction: float,
+                        rolling_friction: float = 0.0, rolling_model: str | None = None,
+                        rolling_damping: float = 0.3):
+        """Pair coefficients of two materials: restitution in (0, 1], sliding friction >= 0,
+        rolling friction >= 0; rolling_model names the rolling law ("constant_torque",
+        "cdt", "epsd", "none"), which must be the same for every interaction;
+        rolling_damping is the viscous ratio of the "epsd" law (ignored by the others)."""
+        a, b = self._material(m1), self._material(m2)
+        inter = Interaction(restitution, friction, rolling_friction, rolling_damping)
+        inter.validate(f"interaction {a.name}-{b.name}")
+        if rolling_model is not None:
+            ContactModel(rolling=rolling_model)      # validates the name
+            prev = self._model_from_interaction or (self._model.rolling if self._model else None)
+            if prev is not None and prev != rolling_model:
+                raise DemInputError(
+                    f"interaction {a.name}-{b.name}: rolling_model {rolling_model!r} differs from "
+                    f"{prev!r} set before; one rolling law serves the whole simulation")
+            self._model_from_interaction = rolling_model
+        self.interactions[(min(a.index, b.index), max(a.index, b.index))] = inter
+        self._forces_valid = False
+
+    @property
+    def contact_model(self) -> ContactModel:
+        if self._model is not None:
+            if self._model_from_interaction and self._model_from_interaction != self._model.rolling:
+                return ContactModel(self._model.normal, self._model.tangential,
+                                    self._model_from_interaction)
+            return self._model
+        return ContactModel(rolling=self._model_from_interaction or "constant_torque")
+
+    @contact_model.setter
+    def contact_model(self, model: ContactModel):
+        if not isinstance(model, ContactModel):
+            raise DemInputError("contact_model must be a dem.ContactModel")
+        self._model = model
+        self._model_from_interaction = None
+        self._forces_valid = False
+
+    def add_spheres(self, material, positions, radii, velocities=None, angular_velocities=None):
+        """Add spheres; positions (N, 3) m, radii (N,) or one number (m), velocities (N, 3)
+        m/s, angular velocities (N, 3) rad/s.  Returns their indices."""
+        mat = self._material(material)
+        P = np.asarray(positions, dtype=float)
+        if P.ndim == 1 and P.size == 3:
+            P = P.reshape(1, 3)
+        if P.ndim != 2 or P.shape[1] != 3:
+            raise DemInputError(f"positions must have shape (N, 3), got {P.shape}")
+        n = P.shape[0]
+        R = np.broadcast_to(np.asarray(radii, dtype=float), (n,)).copy() if np.ndim(radii) == 0 \
+            else np.asarray(radii, dtype=float).reshape(-1)
+        if R.shape != (n,):
+            raise DemInputError(f"radii must have shape ({n},) to match positions, got {R.shape}")
+        bad = np.flatnonzero(~(R > 0) | ~np.isfinite(R))
+        if bad.size:
+            raise DemInputError(f"radii must be > 0 (m): sphere {int(bad[0])} has radius {R[bad[0]]!r}")
+        if not np.all(np.isfinite(P)):
+            raise DemInputError("positions must be finite")
+
+        def vec3(name, V):
+            if V is None:
+                return np.zeros((n, 3))
+            V = np.asarray(V, dtype=float)
+            V = np.broadcast_to(V, (n, 3)).copy() if V.shape == (3,) else V
+            if V.shape != (n, 3) or not np.all(np.isfinite(V)):
+                raise DemInputError(f"{name} must be finite with shape ({n}, 3), got {V.shape}")
+            return V
+
+        V = vec3("velocities", velocities)
+        W = vec3("angular_velocities", angular_velocities)
+        mass = mat.density * 4.0 / 3.0 * math.pi * R ** 3
+        first = self.n_particles
+        cat = np.concatenate
+        self._pos = cat([self._pos, P])
+        self._vel = cat([self._vel, V])
+        self._omg = cat([self._omg, W])
+        self._rad = cat([self._rad, R])
+        self._mass = cat([self._mass, mass])
+        self._inertia = cat([self._inertia, 0.4 * mass * R ** 2])
+        self._mat = cat([self._mat, np.full(n, mat.index, np.int64)])
+        self._force = cat([self._force, np.zeros((n, 3))])
+        self._torque = cat([self._torque, np.zeros((n, 3))])
+        self._pos_build = cat([self._pos_build, P])
+        self._wslot = cat([self._wslot, np.full((n, _KW), -1, np.int64)])
+        self._wnslot = cat([self._wnslot, np.zeros(n, np.int64)])
+        self._whist = cat([self._whist, np.zeros((n, _KW, 3))])
+        if self._whroll.shape[0]:
+            self._whroll = cat([self._whroll, np.zeros((n, _KW, 3))])
+        # the list must be rebuilt; keep the rows of old particles so their history carries
+        self._start = cat([self._start, np.full(n, self._start[-1], np.int64)])
+        self._wstart = cat([self._wstart, np.full(n, self._wstart[-1], np.int64)])
+        self._forces_valid = False
+        return np.arange(first, first + n)
+
+    def add_wall(self, geometry: Geometry, material, name: str | None = None) -> Wall:
+        """Add a wall of `geometry` (Plane, Rectangle, Cylinder, Cone, Disk, Mesh) made of
+        `material`.  Returns the wall handle (kinematics, force, torque)."""
+        if not isinstance(geometry, Geometry):
+            raise DemInputError(f"add_wall needs a wall geometry (dem.Plane, ...), got {type(geometry).__name__}")
+        mat = self._material(material)
+        name = name or f"{geometry.kind}{len(self.walls)}"
+        if any(w.name == name for w in self.walls):
+            raise DemInputError(f"wall {name!r} already exists")
+        wall = Wall(self, len(self.walls), geometry, mat, name)
+        self.walls.append(wall)
+        row = np.zeros((1, _WSTATE_WIDTH))
+        row[0, 3:12] = np.eye(3).ravel()
+        row[0, 21] = 1.0
+        self._wstate = np.concatenate([self._wstate, row])
+        self._wbuild = np.concatenate([self._wbuild, np.zeros((1, 4))])
+        self._wforce = np.concatenate([self._wforce, np.zeros((1, 3))])
+        self._wtorque = np.concatenate([self._wtorque, np.zeros((1, 3))])
+        self._walls_changed()
+        self._checked_upto = 0
+        return wall
+
+    def wall(self, name: str) -> Wall:
+        for w in self.walls:
+            if w.name == name:
+                return w
+        raise DemInputError(f"unknown wall {name!r}; walls: {[w.name for w in self.walls]}")
+
+    def _walls_changed(self):
+        self._walls_dirty = True
+        self._forces_valid = False
+
+    def _build_wall_tables(self):
+        types, params, owner = [], [], []
+        for w in self.walls:
+            for t, p in w.geometry.elements():
+                types.append(t)
+                params.append(p)
+                owner.append(w.index)
+        nw = len(self.walls)
+        self._etype = np.asarray(types, np.int64)
+        self._eparam = np.asarray(params, float).reshape(-1, _kw.N_PARAMS)
+        self._ewall = np.asarray(owner, np.int64)
+        self._wmat = np.asarray([w.material.index for w in self.walls], np.int64)
+        nseg = max([len(w.velocity_schedule) for w in self.walls] + [1])
+        self._wvel_t = np.full((nw, nseg), np.inf)
+        self._wvel_v = np.zeros((nw, nseg, 3))
+        self._wnseg = np.zeros(nw, np.int64)
+        for w in self.walls:
+            for k, (t0, v) in enumerate(w.velocity_schedule):
+                self._wvel_t[w.index, k] = t0
+                self._wvel_v[w.index, k] = v
+            self._wnseg[w.index] = len(w.velocity_schedule)
+            self._wstate[w.index, 12:15] = w.rotation_point
+        self._wremove = np.asarray([w.removal_time for w in self.walls], float)
+        self._waxis = np.asarray([w.rotation_axis for w in self.walls], float).reshape(nw, 3)
+        self._womega = np.asarray([w.angular_velocity for w in self.walls], float)
+        self._wextent = np.asarray([w.geometry.extent() + np.linalg.norm(
+            w.geometry.reference_point() - w.rotation_point) for w in self.walls], float)
+        self._wstate[:, 21] = (self.time < self._wremove).astype(float)
+        self._walls_dirty = False
+
+    # ------------------------------------------------------------------ time step
+    def rayleigh_time(self) -> float:
+        """Rayleigh time (s) of the element with the smallest T_R (SPEC formula)."""
+        if self.n_particles == 0:
+            raise DemInputError("no particles: the Rayleigh time needs at least one sphere")
+        best = math.inf
+        for m in self.materials:
+            sel = self._mat == m.index
+            if sel.any():
+                best = min(best, float(rayleigh_time(self._rad[sel].min(), m)))
+        return best
+
+    def set_time_step(self, fraction: float = 0.2) -> float:
+        """Set the step to `fraction` of the Rayleigh time (0 < fraction <= 1); returns it (s)."""
+        f = float(fraction)
+        if not (0 < f <= MAX_RAYLEIGH_FRACTION):
+            raise DemInputError(f"time step fraction {fraction!r} of the Rayleigh time must be in "
+                                f"(0, {MAX_RAYLEIGH_FRACTION:g}]")
+        self._dt = f * self.rayleigh_time()
+        return self._dt
+
+    @property
+    def time_step(self) -> float | None:
+        return self._dt
+
+    @time_step.setter
+    def time_step(self, dt: float):
+        dt = float(dt)
+        if not (dt > 0 and math.isfinite(dt)):
+            raise DemInputError(f"time_step = {dt!r} must be > 0 (s)")
+        self._dt = dt
+        if self.n_particles:
+            self._check_time_step()
+
+    def _check_time_step(self):
+        tr = self.rayleigh_time()
+        if self._dt > MAX_RAYLEIGH_FRACTION * tr:
+            raise DemInputError(
+                f"time step {self._dt:.3g} s is above the stability limit: the Rayleigh time of the "
+                f"smallest element is {tr:.3g} s (use set_time_step(fraction=0.2) or a step "
+                f"<= {MAX_RAYLEIGH_FRACTION * tr:.3g} s)")
+
+    # ------------------------------------------------------------------ running
+    def _prepare(self):
+        if self.n_particles == 0:
+            raise DemInputError("no particles to simulate: add_spheres first")
+        if self._dt is None:
+            self.set_time_step(0.2)
+        self._check_time_step()
+        if self.skin is None:
+            self.skin = 0.5 * float(self._rad.min())
+        if self._walls_dirty:
+            self._build_wall_tables()
+        used = set(np.unique(self._mat).tolist())
+        pairs = {(min(a, b), max(a, b)) for a in used for b in used}
+        pairs |= {(min(a, w.material.index), max(a, w.material.index)) for a in used for w in self.walls}
+        missing = sorted(p for p in pairs if p not in self.interactions)
+        if missing:
+            names = ", ".join(f"{self.materials[a].name}-{self.materials[b].name}" for a, b in missing)
+            raise DemInputError(f"no interaction set for material pair(s) {names}: call set_interaction")
+        self._table = pair_table(self.materials, self.interactions)
+        model = self.contact_model
+        if model.needs_rolling_history:
+            if self._hroll.shape[0] != self._nbr.shape[0]:
+                self._hroll = np.zeros((self._nbr.shape[0], 3))
+            if self._whroll.shape[0] != self.n_particles:
+                self._whroll = np.zeros((self.n_particles, _KW, 3))
+        if self._checked_upto < self.n_particles and len(self.walls):
+            self._check_wall_insertion(self._checked_upto)
+        self._checked_upto = self.n_particles
+        return model.kernels()
+
+    def _check_wall_insertion(self, first: int):
+        over, which = _kw.wall_overlaps(self._pos[first:], self._rad[first:], self._etype,
+                                        self._eparam, self._ewall, self._wstate)
+        bad = np.flatnonzero(over > 0.05 * self._rad[first:])
+        if bad.size:
+            i = int(bad[0])
+            wall = self.walls[int(self._ewall[which[i]])]
+            raise DemInputError(
+                f"{bad.size} sphere(s) inserted through a wall: sphere {first + i} (radius "
+                f"{self._rad[first + i]:.4g} m) overlaps wall {wall.name!r} by {over[i]:.4g} m; "
+                f"place particles clear of the walls")
+
+    def _advance(self, nsteps: int):
+        import numba
+        kern = self._prepare()
+        nthreads = int(self.threads or numba.get_num_threads())
+        if self.threads:
+            numba.set_num_threads(nthreads)
+        t0 = _time.perf_counter()
+        need_hroll = self.contact_model.needs_rolling_history
+        hroll = self._hroll if need_hroll else np.zeros((0, 3))
+        whroll = self._whroll if need_hroll else np.zeros((0, _KW, 3))
+        out = kern.advance(
+            int(nsteps), self.time, self._dt, self._forces_valid, self.gravity, self.skin,
+            self._pos, self._vel, self._omg, self._rad, self._mass, self._inertia, self._mat,
+            self._force, self._torque, self._table, self._start, self._nbr, self._hist, hroll,
+            self._pos_build, self._etype, self._eparam, self._ewall, self._wstate, self._wmat,
+            self._wvel_t, self._wvel_v, self._wnseg, self._wremove, self._waxis, self._womega,
+            self._wextent, self._wbuild, self._wstart, self._welem, self._wslot, self._wnslot,
+            self._whist,
+            whroll, self._wforce, self._wtorque, nthreads, need_hroll, self._stats)
+        self.time, self._start, self._nbr, self._hist, hroll, self._wstart, self._welem = out
+        if need_hroll:
+            self._hroll = hroll
+        self._forces_valid = True
+        self.stats.steps += int(nsteps)
+        self.stats.rebuilds += int(self._stats[2])
+        self.stats.wall_seconds += _time.perf_counter() - t0
+        if not np.all(np.isfinite(self._pos)):
+            bad = int(np.flatnonzero(~np.isfinite(self._pos).all(axis=1))[0])
+            raise FloatingPointError(
+                f"simulation diverged at t = {self.time:.6g} s: sphere {bad} has a non-finite "
+                f"position (time step too large for the stiffness, or overlapping insertion)")
+
+    def run(self, duration: float, record: bool = True):
+        """Advance by `duration` seconds (rounded to whole steps); may be called repeatedly."""
+        d = float(duration)
+        if not (d >= 0 and math.isfinite(d)):
+            raise DemInputError(f"run duration = {duration!r} must be >= 0 (s)")
+        if self._dt is None:
+            self._prepare()
+        self.run_steps(int(round(d / self._dt)), record=record)
+
+    def run_steps(self, nsteps: int, record: bool = True):
+        """Advance by `nsteps` steps, calling recorders at their intervals."""
+        nsteps = int(nsteps)
+        if nsteps < 0:
+            raise DemInputError(f"nsteps = {nsteps} must be >= 0")
+        done = 0
+        while done < nsteps:
+            chunk = nsteps - done
+            if record and self.recorders:
+                due = min(r[2] for r in self.recorders)
+                chunk = max(1, min(chunk, int(math.ceil((due - self.time) / self._dt - 1e-6))))
+            self._advance(chunk)
+            done += chunk
+            if record:
+                for r in self.recorders:
+                    if self.time >= r[2] - 0.5 * self._dt:
+                        r[1](self)
+                        while r[2] <= self.time + 0.5 * self._dt:
+                            r[2] += r[0]
+
+    def add_recorder(self, every: float, callback):
+        """Call callback(sim) every `every` seconds of simulated time."""
+        if not float(every) > 0:
+            raise DemInputError(f"recorder interval {every!r} must be > 0 (s)")
+        self.recorders.append([float(every), callback, self.time + float(every)])
+
+    def record_energy(self, every: float):
+        """Record time, kinetic, potential and elastic energy and contact counts into
+        ``sim.history`` every `every` seconds."""
+        def rec(sim):
+            h = sim.history
+            et, er = sim.kinetic_energy(split=True)
+            for key, val in (("time", sim.time), ("kinetic_translational", et),
+                             ("kinetic_rotational", er), ("potential", sim.potential_energy()),
+                             ("elastic", sim.elastic_energy()), ("pair_contacts", sim.n_pair_contacts),
+                             ("wall_contacts", sim.n_wall_contacts)):
+                h.setdefault(key, []).append(val)
+        self.add_recorder(every, rec)
+
+    def run_until_settled(self, max_time: float, kinetic_energy: float | None = None,
+                          rms_speed: float = 0.005, check_every: float | None = None,
+                          min_time: float = 0.0) -> bool:
+        """Run until the kinetic energy (J) stays below a threshold at two checks in a row,
+        or until `max_time` more seconds have passed.  The threshold is `kinetic_energy`, or
+        that of every particle moving at `rms_speed` (m/s).  Returns True if settled."""
+        if not float(max_time) > 0:
+            raise DemInputError(f"max_time = {max_time!r} must be > 0 (s)")
+        self._prepare()
+        thr = kinetic_energy if kinetic_energy is not None else 0.5 * self._mass.sum() * rms_speed ** 2
+        check = check_every or max(50 * self._dt, 0.01)
+        t_end = self.time + float(max_time)
+        t_min = self.time + float(min_time)
+        below = 0
+        while self.time < t_end - 0.5 * self._dt:
+            self.run(min(check, t_end - self.time))
+            below = below + 1 if self.kinetic_energy() < thr else 0
+            if below >= 2 and self.time >= t_min:
+                return True
+        return False
+
+    # ------------------------------------------------------------------ state
+    @property
+    def n_particles(self) -> int:
+        return self._pos.shape[0]
+
+    @property
+    def positions(self) -> np.ndarray:
+        return self._pos.copy()
+
+    @positions.setter
+    def positions(self, p):
+        p = np.asarray(p, float)
+        if p.shape != self._pos.shape:
+            raise DemInputError(f"positions must have shape {self._pos.shape}")
+        self._pos[:] = p
+        self._forces_valid = False
+
+    @property
+    def velocities(self) -> np.ndarray:
+        return self._vel.copy()
+
+    @velocities.setter
+    def velocities(self, v):
+        v = np.asarray(v, float)
+        if v.shape != self._vel.shape:
+            raise DemInputError(f"velocities must have shape {self._vel.shape}")
+        self._vel[:] = v
+        self._forces_valid = False
+
+    @property
+    def angular_velocities(self) -> np.ndarray:
+        return self._omg.copy()
+
+    @angular_velocities.setter
+    def angular_velocities(self, w):
+        w = np.asarray(w, float)
+        if w.shape != self._omg.shape:
+            raise DemInputError(f"angular_velocities must have shape {self._omg.shape}")
+        self._omg[:] = w
+        self._forces_valid = False
+
+    @property
+    def radii(self) -> np.ndarray:
+        return self._rad.copy()
+
+    @property
+    def masses(self) -> np.ndarray:
+        return self._mass.copy()
+
+    @property
+    def forces(self) -> np.ndarray:
+        """Total force on each sphere at the last step (N)."""
+        return self._force.copy()
+
+    @property
+    def torques(self) -> np.ndarray:
+        return self._torque.copy()
+
+    @property
+    def material_ids(self) -> np.ndarray:
+        return self._mat.copy()
+
+    @property
+    def n_pair_contacts(self) -> int:
+        """Particle-particle contacts at the last step."""
+        return int(self._stats[0])
+
+    @property
+    def n_wall_contacts(self) -> int:
+        return int(self._stats[1])
+
+    def contacts_per_particle(self) -> np.ndarray:
+        """Particle-particle contacts of each sphere now (walls not counted)."""
+        return _energy.contacts_per_particle(self._pos, self._rad, self._start, self._nbr)
+
+    def coordination_number(self) -> float:
+        """Mean number of particle-particle contacts per sphere (walls not counted, as
+        LIGGGHTS' compute contact/atom)."""
+        return float(self.contacts_per_particle().mean()) if self.n_particles else 0.0
+
+    def kinetic_energy(self, split: bool = False):
+        """Kinetic energy, J (translational + rotational; a pair if split)."""
+        et, er = _energy.kinetic_energy(self._vel, self._omg, self._mass, self._inertia)
+        return (et, er) if split else et + er
+
+    def potential_energy(self) -> float:
+        """Gravitational potential energy relative to the origin, J."""
+        return float(-(self._mass[:, None] * self._pos * self.gravity).sum())
+
+    def elastic_energy(self) -> float:
+        """Elastic energy stored in the contacts, J (Hertz normal + tangential spring)."""
+        if self._walls_dirty:
+            self._build_wall_tables()
+        if not hasattr(self, "_table"):
+            self._table = pair_table(self.materials, self.interactions)
+        return float(_energy.hertz_elastic_energy(
+            self._pos, self._rad, self._mat, self._start, self._nbr, self._hist, self._table,
+            self._etype, self._eparam, self._ewall, self._wstate, self._wmat, self._wstart,
+            self._welem, self._wslot, self._whist))
+
+    def total_energy(self) -> float:
+        return self.kinetic_energy() + self.potential_energy() + self.elastic_energy()
+
+    # ------------------------------------------------------------------ output
+    def save_snapshot(self, path, group: str | None = None):
+        """Append the particle state to an HDF5 file (see :mod:`dem.io`)."""
+        from dem.io import write_snapshot
+        return write_snapshot(self, path, group)
+
+    def export_vtk(self, path):
+        """Write the spheres as a ParaView-readable VTK PolyData file (.vtp)."""
+        from dem.io import write_vtp
+        return write_vtp(self, path)
+
+    def pipeline(self) -> list[str]:
+        """The ordered engines of one step, as run."""
+        m = self.contact_model
+        return [
+            "1. integrate: half kick (v += dt/2 F/m, w += dt/2 T/I) and drift (x += dt v)",
+            "2. walls: move by their velocity schedule and rotation; remove at removal time",
+            f"3. neighbours: cell-binned half Verlet list, skin {self.skin if self.skin else 'auto'} m, "
+            "rebuilt when displacements could close the skin; contact history carried over",
+            f"4. pair contacts: {m}",
+            "5. per particle: gravity, wall contacts (same laws), half kick; wall loads recorded",
+        ]
+
+    def __repr__(self):
+        dt = f"{self._dt:.3g} s" if self._dt else "unset"
+        lines = [f"Simulation(t = {self.time:.6g} s, {self.n_particles} spheres, "
+                 f"{len(self.walls)} walls, dt = {dt})"]
+        lines += ["  " + s for s in self.pipeline()]
+        return "\n".join(lines)

@@ -1,0 +1,190 @@
+"""Engine-level checks: energy conservation, a settled pack at rest, determinism, the time
+step limit, recorders, and clear errors on bad input."""
+import math
+
+import numba
+import numpy as np
+import pytest
+
+import dem
+
+R = 2e-3
+RHO = 1000.0
+
+
+def _box_of_spheres(n=120, seed=3, model=None, restitution=1.0, friction=0.0, gravity=(0, 0, 0),
+                    threads=None, speed=0.5):
+    sim = dem.Simulation(gravity=gravity, contact_model=model, threads=threads)
+    m = sim.add_material("m", density=RHO, shear_modulus=1e7, poisson=0.3)
+    sim.set_interaction(m, m, restitution=restitution, friction=friction)
+    L = 0.03
+    pos = dem.factory.random_in_box(n, R, (0, 0, 0), (L, L, L), seed=seed, gap=1e-4)
+    rng = np.random.default_rng(seed)
+    vel = rng.normal(0, speed, (n, 3))
+    sim.add_spheres(m, positions=pos, radii=R, velocities=vel)
+    for axis in range(3):
+        for side in (0, 1):
+            normal = np.zeros(3)
+            normal[axis] = 1.0 if side == 0 else -1.0
+            point = np.zeros(3)
+            point[axis] = side * L
+            sim.add_wall(dem.Plane(point=point, normal=normal), m)
+    return sim
+
+
+def test_elastic_frictionless_box_conserves_energy():
+    """e = 1, no friction: kinetic + elastic (Hertz, 8/15 E* sqrt(R*) delta^(5/2)) energy is
+    conserved by velocity Verlet to 1e-3 over 10^4 steps."""
+    sim = _box_of_spheres(model=dem.ContactModel(tangential="none", rolling="none"))
+    sim.set_time_step(0.1)
+    e0 = sim.total_energy()
+    energies = []
+    for _ in range(20):
+        sim.run_steps(500)
+        energies.append(sim.total_energy())
+    assert sim.stats.steps == 10_000
+    assert sim.n_pair_contacts + sim.n_wall_contacts >= 0
+    drift = np.max(np.abs(np.array(energies) - e0)) / e0
+    assert drift < 1e-3, drift
+    # and the test is not vacuous: the spheres collided many times
+    assert sim.stats.rebuilds > 10
+
+
+def test_inelastic_box_loses_energy():
+    sim = _box_of_spheres(restitution=0.5, friction=0.3)
+    sim.set_time_step(0.2)
+    e0 = sim.total_energy()
+    sim.run_steps(5000)
+    assert sim.total_energy() < 0.8 * e0
+
+
+def _settled_cylinder():
+    sim = dem.Simulation(gravity=(0, 0, -9.81))
+    m = sim.add_material("m", density=RHO, shear_modulus=5e6, poisson=0.3)
+    sim.set_interaction(m, m, restitution=0.3, friction=0.5, rolling_friction=0.1,
+                        rolling_model="epsd")
+    pos = dem.factory.random_in_cylinder(200, R, (0, 0), 0.012, 0.0, 0.08, seed=1)
+    sim.add_spheres(m, positions=pos, radii=R)
+    sim.add_wall(dem.Plane(point=(0, 0, 0), normal=(0, 0, 1)), m)
+    sim.add_wall(dem.Cylinder(radius=0.012, height=0.1), m)
+    sim.set_time_step(0.2)
+    return sim
+
+
+def test_settled_pack_in_cylinder_stays_at_rest():
+    sim = _settled_cylinder()
+    assert sim.run_until_settled(max_time=1.5, rms_speed=1e-3)
+    p0 = sim.positions
+    sim.run(0.2)
+    drift = np.linalg.norm(sim.positions - p0, axis=1).max()
+    assert drift < 0.01 * R
+    v_rms = math.sqrt(2 * sim.kinetic_energy() / sim.masses.sum())
+    assert v_rms < 1e-3
+    assert sim.coordination_number() > 3.0
+
+
+def test_same_inputs_same_bits_and_split_runs():
+    a = _box_of_spheres(restitution=0.4, friction=0.5, gravity=(0, 0, -9.81), threads=1)
+    b = _box_of_spheres(restitution=0.4, friction=0.5, gravity=(0, 0, -9.81), threads=1)
+    for s in (a, b):
+        s.set_time_step(0.2)
+    a.run_steps(3000)
+    b.run_steps(1000)
+    b.run_steps(1234)
+    b.run_steps(766)
+    assert np.array_equal(a.positions, b.positions)
+    assert np.array_equal(a.angular_velocities, b.angular_velocities)
+
+
+def test_two_threads_bit_identical_between_runs():
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("numba has a single thread on this machine")
+    runs = []
+    for _ in range(2):
+        s = _box_of_spheres(restitution=0.4, friction=0.5, gravity=(0, 0, -9.81), threads=2)
+        s.set_time_step(0.2)
+        s.run_steps(2000)
+        runs.append(s.positions)
+    numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+    assert np.array_equal(runs[0], runs[1])
+
+
+def test_different_seed_different_state():
+    a = _box_of_spheres(seed=1)
+    b = _box_of_spheres(seed=2)
+    assert not np.allclose(a.positions, b.positions)
+
+
+def test_recorders_and_energy_history():
+    sim = _box_of_spheres(restitution=0.5, friction=0.3, gravity=(0, 0, -9.81))
+    sim.set_time_step(0.2)
+    sim.record_energy(every=0.002)
+    calls = []
+    sim.add_recorder(0.005, lambda s: calls.append(s.time))
+    sim.run(0.02)
+    t = np.array(sim.history["time"])
+    assert len(t) == 10
+    np.testing.assert_allclose(np.diff(t), 0.002, rtol=0.05)
+    assert len(calls) == 4
+    assert all(k in sim.history for k in ("kinetic_translational", "elastic", "pair_contacts"))
+
+
+def test_time_step_limit_is_an_error():
+    sim = _box_of_spheres()
+    tr = sim.rayleigh_time()
+    with pytest.raises(dem.DemInputError, match="stability limit"):
+        sim.time_step = 1.5 * tr
+    with pytest.raises(dem.DemInputError, match="fraction"):
+        sim.set_time_step(fraction=1.5)
+    dt = sim.set_time_step(0.2)
+    assert dt == pytest.approx(0.2 * tr)
+    # SPEC: T_R = pi R sqrt(rho/G) / (0.1631 nu + 0.8766)
+    assert tr == pytest.approx(math.pi * R * math.sqrt(RHO / 1e7) / (0.1631 * 0.3 + 0.8766))
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(density=-1.0, shear_modulus=1e7, poisson=0.3), "density"),
+    (dict(density=1000.0, shear_modulus=0.0, poisson=0.3), "shear_modulus"),
+    (dict(density=1000.0, shear_modulus=1e7, poisson=0.5), r"poisson = 0.5 is outside the allowed range \[0, 0.5\)"),
+    (dict(density=1000.0, shear_modulus=1e7, poisson=-0.1), "poisson"),
+])
+def test_bad_material(kwargs, match):
+    sim = dem.Simulation()
+    with pytest.raises(dem.DemInputError, match=match):
+        sim.add_material("m", **kwargs)
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(restitution=0.0, friction=0.3), r"restitution = 0.0 is outside the allowed range \(0, 1\]"),
+    (dict(restitution=1.2, friction=0.3), "restitution"),
+    (dict(restitution=0.5, friction=-0.1), "friction"),
+    (dict(restitution=0.5, friction=0.3, rolling_friction=-0.01), "rolling_friction"),
+    (dict(restitution=0.5, friction=0.3, rolling_model="spring"), "valid rolling laws: cdt, constant_torque, epsd, none"),
+])
+def test_bad_interaction(kwargs, match):
+    sim = dem.Simulation()
+    m = sim.add_material("m", density=1000.0, shear_modulus=1e7, poisson=0.3)
+    with pytest.raises(dem.DemInputError, match=match):
+        sim.set_interaction(m, m, **kwargs)
+
+
+def test_bad_particles_and_walls():
+    sim = dem.Simulation()
+    m = sim.add_material("m", density=1000.0, shear_modulus=1e7, poisson=0.3)
+    with pytest.raises(dem.DemInputError, match="radii must be > 0"):
+        sim.add_spheres(m, positions=[[0, 0, 0], [1, 1, 1]], radii=[1e-3, -1e-3])
+    with pytest.raises(dem.DemInputError, match=r"shape \(N, 3\)"):
+        sim.add_spheres(m, positions=[[0, 0]], radii=1e-3)
+    with pytest.raises(dem.DemInputError, match="unknown material"):
+        sim.add_spheres("steel", positions=[[0, 0, 0]], radii=1e-3)
+    with pytest.raises(dem.DemInputError, match="unknown tangential contact law 'glue'"):
+        dem.ContactModel(tangential="glue")
+    sim.add_spheres(m, positions=[[0, 0, 0.5e-3]], radii=1e-3)
+    sim.add_wall(dem.Plane(point=(0, 0, 0), normal=(0, 0, 1)), m, name="floor")
+    with pytest.raises(dem.DemInputError, match="no interaction set for material pair"):
+        sim.run(1e-4)
+    sim.set_interaction(m, m, restitution=0.5, friction=0.3)
+    with pytest.raises(dem.DemInputError, match="inserted through a wall.*'floor'"):
+        sim.run(1e-4)
+    with pytest.raises(dem.DemInputError, match="radius"):
+        dem.Cylinder(radius=-1.0)

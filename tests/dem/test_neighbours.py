@@ -1,0 +1,161 @@
+"""Verlet lists against O(N^2) references; history carried across rebuilds; the skin is a
+bookkeeping parameter that does not change the trajectory."""
+import numpy as np
+import pytest
+
+import dem
+from dem.kernels import walls as kw
+from dem.kernels.neighbours import build_pair_list, build_wall_list, carry_history
+
+
+def reference_pairs(pos, rad, skin):
+    """All i < j with |x_i - x_j| < r_i + r_j + skin, by brute force."""
+    d = np.linalg.norm(pos[:, None] - pos[None], axis=2)
+    cut = rad[:, None] + rad[None] + skin
+    i, j = np.nonzero(np.triu(d < cut, k=1))
+    return set(zip(i.tolist(), j.tolist()))
+
+
+def csr_pairs(start, nbr):
+    out = set()
+    for i in range(len(start) - 1):
+        row = nbr[start[i]:start[i + 1]]
+        assert np.all(np.diff(row) > 0), f"row {i} not strictly sorted: {row}"
+        assert np.all(row > i), f"row {i} holds j <= i (not a half list)"
+        out |= {(i, int(j)) for j in row}
+    return out
+
+
+def random_spheres(n, seed, box=0.02):
+    rng = np.random.default_rng(seed)
+    pos = rng.uniform(0, box, size=(n, 3))
+    rad = rng.uniform(0.4e-3, 1.6e-3, size=n)     # polydisperse, 4:1
+    return pos, rad
+
+
+@pytest.mark.parametrize("outlier", [None, (1e3, -2e3, 5e2)], ids=["compact", "outlier"])
+@pytest.mark.parametrize("skin", [1e-4, 7e-4])
+def test_pair_list_matches_brute_force(outlier, skin):
+    pos, rad = random_spheres(400, seed=3)
+    if outlier is not None:         # one particle flown far away: coarser cells, same list
+        pos[17] = outlier
+    start, nbr = build_pair_list(pos, rad, skin, rad.max())
+    assert start.shape == (len(pos) + 1,) and start[0] == 0 and start[-1] == len(nbr)
+    got = csr_pairs(start, nbr)
+    want = reference_pairs(pos, rad, skin)
+    assert len(want) > 200               # the test has pairs to find
+    assert got == want
+    if outlier is not None:
+        assert not any(17 in p for p in got)
+
+
+def test_pair_list_clustered_outlier_and_edge_cases():
+    # two particles only, within the cut-off; a row per particle even if empty
+    pos = np.array([[0.0, 0.0, 0.0], [0.0021, 0.0, 0.0], [5.0, 5.0, 5.0]])
+    rad = np.array([1e-3, 1e-3, 1e-3])
+    start, nbr = build_pair_list(pos, rad, 2e-4, 1e-3)
+    assert csr_pairs(start, nbr) == {(0, 1)}
+    start, nbr = build_pair_list(pos, rad, 5e-5, 1e-3)   # 2.1 mm > 2 mm + 0.05 mm
+    assert csr_pairs(start, nbr) == set()
+    start, nbr = build_pair_list(np.zeros((0, 3)), np.zeros(0), 1e-4, 1e-3)
+    assert start.tolist() == [0] and nbr.size == 0
+
+
+def test_carry_history_keeps_surviving_pairs_and_zeros_new_ones():
+    pos, rad = random_spheres(150, seed=8, box=0.015)
+    skin = 3e-4
+    s0, n0 = build_pair_list(pos, rad, skin, rad.max())
+    # identifiable history: row k of pair (i, j) holds (i, j, 1)
+    rows0 = np.repeat(np.arange(len(pos)), np.diff(s0))
+    h0 = np.column_stack([rows0, n0, np.ones(len(n0))]).astype(float)
+    rng = np.random.default_rng(9)
+    pos1 = pos + rng.normal(0, 3e-4, size=pos.shape)
+    s1, n1 = build_pair_list(pos1, rad, skin, rad.max())
+    h1 = np.full((len(n1), 3), np.nan)
+    carry_history(s0, n0, h0, s1, n1, h1)
+    old = csr_pairs(s0, n0)
+    rows1 = np.repeat(np.arange(len(pos)), np.diff(s1))
+    kept = new = 0
+    for k, (i, j) in enumerate(zip(rows1, n1)):
+        if (i, int(j)) in old:
+            np.testing.assert_array_equal(h1[k], [i, j, 1.0])
+            kept += 1
+        else:
+            np.testing.assert_array_equal(h1[k], 0.0)
+            new += 1
+    assert kept > 50 and new > 5       # both cases exercised
+
+
+def _wall_table(geoms):
+    types, params, owner = [], [], []
+    for w, g in enumerate(geoms):
+        for t, p in g.elements():
+            types.append(t)
+            params.append(p)
+            owner.append(w)
+    wstate = np.zeros((len(geoms), 24))
+    wstate[:, 3:12] = np.eye(3).ravel()
+    wstate[:, 21] = 1.0
+    return (np.asarray(types, np.int64), np.asarray(params), np.asarray(owner, np.int64), wstate)
+
+
+def test_wall_list_matches_brute_force_distances():
+    floor = dem.Plane(point=(0, 0, 0.001), normal=(0, 0, 1))
+    side = dem.Rectangle(center=(0.01, 0.01, 0.01), normal=(1, 0, 0), u=(0, 1, 0),
+                         length_u=0.008, length_v=0.012)
+    tube = dem.Cylinder(radius=0.006, height=0.015, base=(0.01, 0.01, 0.0), axis=(0, 0, 1))
+    gone = dem.Plane(point=(0, 0, 0.019), normal=(0, 0, -1))
+    etype, eparam, ewall, wstate = _wall_table([floor, side, tube, gone])
+    wstate[3, 21] = 0.0           # an inactive (removed) wall: never listed
+    wstate[0, 0:3] = (0.0, 0.0, 0.0005)   # the floor has moved up by 0.5 mm
+    pos, rad = random_spheres(500, seed=5)
+    skin = 5e-4
+    start, elems = build_wall_list(pos, rad, skin, etype, eparam, ewall, wstate)
+    # distances by hand: plane (signed, moved), rectangle (clamped in-plane), tube |rho - R|
+    d = np.empty((len(pos), 3))
+    d[:, 0] = pos[:, 2] - 0.0015
+    r = pos - side.center
+    a = np.clip(r @ side.u, -0.004, 0.004)
+    b = np.clip(r @ side.v, -0.006, 0.006)
+    d[:, 1] = np.linalg.norm(r - a[:, None] * side.u - b[:, None] * side.v, axis=1)
+    rho = np.hypot(pos[:, 0] - 0.01, pos[:, 1] - 0.01)
+    dz = np.clip(pos[:, 2], 0.0, 0.015) - pos[:, 2]
+    d[:, 2] = np.hypot(rho - 0.006, dz)
+    want = [set(np.flatnonzero(d[i] < rad[i] + skin).tolist()) for i in range(len(pos))]
+    got = [set(elems[start[i]:start[i + 1]].tolist()) for i in range(len(pos))]
+    assert got == want
+    assert sum(len(s) for s in want) > 100
+    assert all(3 not in s for s in got)
+
+
+def _pour(skin, nsteps=400):
+    sim = dem.Simulation(gravity=(0.0, 0.0, -9.81), skin=skin, threads=1)
+    m = sim.add_material("soft", density=1000.0, shear_modulus=1e6, poisson=0.3)
+    sim.set_interaction(m, m, restitution=0.3, friction=0.5)
+    sim.add_wall(dem.Plane(point=(0, 0, 0), normal=(0, 0, 1)), m)
+    sim.add_wall(dem.Cylinder(radius=0.008, height=0.04), m)
+    rad = dem.factory.normal_radii(40, 1.2e-3, 0.15e-3, seed=2)
+    pos = dem.factory.random_in_cylinder(40, rad, (0, 0), 0.008, 0.0, 0.03, seed=4)
+    rng = np.random.default_rng(1)
+    sim.add_spheres(m, pos, rad, velocities=rng.normal(0, 0.2, size=(40, 3)))
+    sim.set_time_step(0.2)
+    sim.initial = pos
+    contacts = []
+    sim.add_recorder(20 * sim.time_step, lambda s: contacts.append(s.n_pair_contacts + s.n_wall_contacts))
+    sim.run_steps(nsteps)
+    sim.contacts_seen = contacts
+    return sim
+
+
+def test_skin_does_not_change_the_trajectory():
+    a = _pour(skin=1e-4)
+    b = _pour(skin=1.2e-3)
+    # the lists are rebuilt at different times, but every touching pair is in both
+    assert a.stats.rebuilds > b.stats.rebuilds
+    assert max(a.contacts_seen) > 0 and a.contacts_seen == b.contacts_seen
+    scale = np.abs(a.positions).max()
+    np.testing.assert_allclose(b.positions, a.positions, rtol=0, atol=1e-12 * scale)
+    np.testing.assert_allclose(b.velocities, a.velocities, rtol=0,
+                               atol=1e-12 * np.abs(a.velocities).max())
+    # and the particles did move in those steps (the comparison is not of a still state)
+    assert np.linalg.norm(a.positions - a.initial, axis=1).max() > 5e-4
