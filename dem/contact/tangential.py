@@ -33,16 +33,19 @@ def history(hist, k, nx, ny, nz, vtx, vty, vtz, delta, r_eff, m_eff, g_eff, damp
     sx = hist[k, 0]
     sy = hist[k, 1]
     sz = hist[k, 2]
-    # rotate the stored displacement into the current tangent plane, keeping its length
-    s2 = sx * sx + sy * sy + sz * sz
-    if s2 > 0.0:
-        sn = sx * nx + sy * ny + sz * nz
+    # rotate the stored displacement into the current tangent plane, keeping its length:
+    # project, then rescale by sqrt(|s|^2 / |p|^2) = sqrt(1 + x), x = sn^2 / |p|^2.  Per step
+    # the normal turns by a tiny angle, x ~ 1e-8, and 1 + x/2 - x^2/8 is exact to rounding
+    # for x < 1e-4 (error x^3/16); larger turns take the square root.
+    sn = sx * nx + sy * ny + sz * nz
+    if sn != 0.0:
         sx -= sn * nx
         sy -= sn * ny
         sz -= sn * nz
         p2 = sx * sx + sy * sy + sz * sz
         if p2 > 0.0:
-            scale = math.sqrt(s2 / p2)
+            x = sn * sn / p2
+            scale = 1.0 + x * (0.5 - 0.125 * x) if x < 1e-4 else math.sqrt(1.0 + x)
             sx *= scale
             sy *= scale
             sz *= scale
@@ -53,21 +56,19 @@ def history(hist, k, nx, ny, nz, vtx, vty, vtz, delta, r_eff, m_eff, g_eff, damp
     kt = 8.0 * g_eff * sqrt_rd
     gamma = damp * math.sqrt(sqrt_rd * m_eff)       # = -2 sqrt(5/6) beta sqrt(S_t m*)
     # Coulomb cap on the whole tangential force, spring and dashpot together (a dashpot
-    # alone could exceed mu F_n at the first instants of a fast oblique impact), without a
-    # branch (sticking and sliding contacts alternate at random in a settling bed).  While
-    # sliding the spring is set to carry the capped force and the dashpot is dropped.  No
-    # friction under a tensile (damping-pulled) normal force.
+    # alone could exceed mu F_n at the first instants of a fast oblique impact); no friction
+    # under a tensile (damping-pulled) normal force.  A branch, not a select: most contacts
+    # stick, and the select would pay a square root and a division for every one of them.
     fx = -kt * sx - gamma * vtx
     fy = -kt * sy - gamma * vty
     fz = -kt * sz - gamma * vtz
     f2 = fx * fx + fy * fy + fz * fz
     cap = mu * max(fn, 0.0)
-    sliding = f2 > cap * cap
-    ratio = cap / math.sqrt(f2) if sliding else 1.0
-    fx *= ratio
-    fy *= ratio
-    fz *= ratio
-    if sliding:   # rare enough compared with the dashpot work to keep as a branch
+    if f2 > cap * cap:          # sliding: the spring carries the capped force, no dashpot
+        ratio = cap / math.sqrt(f2)
+        fx *= ratio
+        fy *= ratio
+        fz *= ratio
         inv_kt = 1.0 / kt
         sx = -fx * inv_kt
         sy = -fy * inv_kt

@@ -34,8 +34,9 @@ MAX_WALL_CONTACTS = 8      # simultaneous wall contacts kept per particle (histo
 
 @njit(cache=True, error_model="numpy", parallel=True, fastmath=True)
 def pair_forces(pos, vel, omg, rad, mass, mat, start, nbr, hist, hroll, chunks, table,
-                dt, fbuf, tbuf, counts, cidx, crow):
-    """Forces and torques of every pair in contact, into per-chunk buffers fbuf, tbuf.
+                dt, ftbuf, counts, cidx, crow, cgeo):
+    """Forces and torques of every pair in contact, into per-chunk buffers ftbuf (T, N, 6):
+    force in columns 0-2, torque in 3-5 (one cache line per particle and contact side).
 
     Two passes per chunk: a branch-free sweep of the Verlet list that writes the indices of
     the touching pairs into cidx/crow (half of the list entries touch, at random, so a
@@ -46,8 +47,7 @@ def pair_forces(pos, vel, omg, rad, mass, mat, start, nbr, hist, hroll, chunks, 
     nchunk = chunks.shape[0] - 1
     has_hroll = hroll.shape[0] > 0
     for c in prange(nchunk):
-        fb = fbuf[c]
-        tb = tbuf[c]
+        fb = ftbuf[c]
         base = start[chunks[c]]
         m = base
         for i in range(chunks[c], chunks[c + 1]):
@@ -58,9 +58,14 @@ def pair_forces(pos, vel, omg, rad, mass, mat, start, nbr, hist, hroll, chunks, 
                 dy = yi - pos[j, 1]
                 dz = zi - pos[j, 2]
                 rsum = ri + rad[j]
-                touching = dx * dx + dy * dy + dz * dz < rsum * rsum
+                d2 = dx * dx + dy * dy + dz * dz
+                touching = d2 < rsum * rsum
                 cidx[m] = k
                 crow[m] = i
+                cgeo[m, 0] = dx
+                cgeo[m, 1] = dy
+                cgeo[m, 2] = dz
+                cgeo[m, 3] = d2
                 m += touching
                 # a contact that ended forgets its history (rare: one well-predicted branch)
                 stale = (hist[k, 0] != 0.0) | (hist[k, 1] != 0.0) | (hist[k, 2] != 0.0)
@@ -78,18 +83,22 @@ def pair_forces(pos, vel, omg, rad, mass, mat, start, nbr, hist, hroll, chunks, 
             j = nbr[k]
             ri = rad[i]
             rj = rad[j]
-            dx = pos[i, 0] - pos[j, 0]
-            dy = pos[i, 1] - pos[j, 1]
-            dz = pos[i, 2] - pos[j, 2]
+            dx = cgeo[q, 0]
+            dy = cgeo[q, 1]
+            dz = cgeo[q, 2]
             rsum = ri + rj
-            d = math.sqrt(dx * dx + dy * dy + dz * dz)
+            d = math.sqrt(cgeo[q, 3])
             inv = 1.0 / d
             nx, ny, nz = dx * inv, dy * inv, dz * inv
             delta = rsum - d
             ai = ri - 0.5 * delta
             aj = rj - 0.5 * delta
-            r_eff = ri * rj / rsum
-            m_eff = mass[i] * mass[j] / (mass[i] + mass[j])
+            # R* and m* from one division (divisions and square roots share one slow unit:
+            # they, not memory, bound this loop)
+            msum = mass[i] + mass[j]
+            inv_rm = 1.0 / (rsum * msum)
+            r_eff = ri * rj * msum * inv_rm
+            m_eff = mass[i] * mass[j] * rsum * inv_rm
             mi = mat[i]
             mj = mat[j]
             e_eff = table[mi, mj, E_EFF]
@@ -126,16 +135,16 @@ def pair_forces(pos, vel, omg, rad, mass, mat, start, nbr, hist, hroll, chunks, 
             cx = ny * ftz - nz * fty
             cy = nz * ftx - nx * ftz
             cz = nx * fty - ny * ftx
-            tb[i, 0] += tix - ai * cx
-            tb[i, 1] += tiy - ai * cy
-            tb[i, 2] += tiz - ai * cz
-            tb[j, 0] += tjx - aj * cx
-            tb[j, 1] += tjy - aj * cy
-            tb[j, 2] += tjz - aj * cz
+            fb[i, 3] += tix - ai * cx
+            fb[i, 4] += tiy - ai * cy
+            fb[i, 5] += tiz - ai * cz
+            fb[j, 3] += tjx - aj * cx
+            fb[j, 4] += tjy - aj * cy
+            fb[j, 5] += tjz - aj * cz
 
 
 @njit(cache=True, error_model="numpy", parallel=True, fastmath=True)
-def particle_update(mode, pos, vel, omg, rad, mass, inertia, mat, force, torque, fbuf, tbuf,
+def particle_update(mode, pos, vel, omg, rad, mass, inertia, mat, force, torque, ftbuf,
                     gravity, dt, wstart, welem, etype, eparam, ewall, wstate, wmat, table,
                     wslot, wnslot, whist, whroll, wforce_buf, wtorque_buf, pchunks, counts,
                     pos_build, maxdisp, cand, cand_f):
@@ -145,7 +154,7 @@ def particle_update(mode, pos, vel, omg, rad, mass, inertia, mat, force, torque,
     step's half kick and drift (fused), tracking the displacement since the last list build.
     """
     nchunk = pchunks.shape[0] - 1
-    nbuf = fbuf.shape[0]
+    nbuf = ftbuf.shape[0]
     h = 0.5 * dt
     has_hroll = whroll.shape[0] > 0
     for c in prange(nchunk):
@@ -164,18 +173,14 @@ def particle_update(mode, pos, vel, omg, rad, mass, inertia, mat, force, torque,
             ty = 0.0
             tz = 0.0
             for b in range(nbuf):
-                fx += fbuf[b, i, 0]
-                fy += fbuf[b, i, 1]
-                fz += fbuf[b, i, 2]
-                tx += tbuf[b, i, 0]
-                ty += tbuf[b, i, 1]
-                tz += tbuf[b, i, 2]
-                fbuf[b, i, 0] = 0.0
-                fbuf[b, i, 1] = 0.0
-                fbuf[b, i, 2] = 0.0
-                tbuf[b, i, 0] = 0.0
-                tbuf[b, i, 1] = 0.0
-                tbuf[b, i, 2] = 0.0
+                fx += ftbuf[b, i, 0]
+                fy += ftbuf[b, i, 1]
+                fz += ftbuf[b, i, 2]
+                tx += ftbuf[b, i, 3]
+                ty += ftbuf[b, i, 4]
+                tz += ftbuf[b, i, 5]
+                for d in range(6):
+                    ftbuf[b, i, d] = 0.0
             # ---- wall contacts: gather, drop duplicates across mesh edges, then forces
             ri = rad[i]
             ncand = 0
@@ -212,7 +217,7 @@ def particle_update(mode, pos, vel, omg, rad, mass, inertia, mat, force, torque,
                 cf[ncand, 5] = nz
                 cf[ncand, 6] = dist
                 ncand += 1
-            for a in range(ncand):
+            for a in range(ncand if ncand > 1 else 0):
                 # the same contact seen twice: an edge or rim contact of a wall that also
                 # touches this particle with a face, or two contacts of one wall at the same
                 # point with the same normal (a shared mesh edge, up to rounding)
@@ -480,8 +485,7 @@ def advance(nsteps, t, dt, forces_valid, gravity, skin, pos, vel, omg, rad, mass
         if rad[i] > rmax:
             rmax = rad[i]
     nbuf = nthreads
-    fbuf = np.zeros((nbuf, n, 3))
-    tbuf = np.zeros((nbuf, n, 3))
+    ftbuf = np.zeros((nbuf, n, 6))
     wfb = np.zeros((nthreads, nw, 3))
     wtb = np.zeros((nthreads, nw, 3))
     counts = np.zeros((nthreads, 2), np.int64)
@@ -492,6 +496,7 @@ def advance(nsteps, t, dt, forces_valid, gravity, skin, pos, vel, omg, rad, mass
     chunks = _pair_chunks(pos, rad, start, nbr, nthreads)
     cidx = np.empty(nbr.shape[0], np.int64)
     crow = np.empty(nbr.shape[0], np.int64)
+    cgeo = np.empty((nbr.shape[0], 4))
     rebuilds = 0
     has_hroll = need_hroll
 
@@ -525,16 +530,17 @@ def advance(nsteps, t, dt, forces_valid, gravity, skin, pos, vel, omg, rad, mass
             pchunks = _particle_chunks(wstart, nthreads)
             cidx = np.empty(nbr.shape[0], np.int64)
             crow = np.empty(nbr.shape[0], np.int64)
+            cgeo = np.empty((nbr.shape[0], 4))
             rebuilds += 1
         # the set-up evaluation (step -1) reads the contact history without advancing it
         dt_hist = 0.0 if step < 0 else dt
         pair_forces(pos, vel, omg, rad, mass, mat, start, nbr, hist, hroll, chunks, table,
-                    dt_hist, fbuf, tbuf, counts, cidx, crow)
+                    dt_hist, ftbuf, counts, cidx, crow, cgeo)
         wfb[:, :, :] = 0.0
         wtb[:, :, :] = 0.0
         mode = 0 if step < 0 else (1 if step == nsteps - 1 else 2)
-        particle_update(mode, pos, vel, omg, rad, mass, inertia, mat, force, torque, fbuf,
-                        tbuf, gravity, dt_hist, wstart, welem, etype, eparam, ewall, wstate, wmat,
+        particle_update(mode, pos, vel, omg, rad, mass, inertia, mat, force, torque, ftbuf,
+                        gravity, dt_hist, wstart, welem, etype, eparam, ewall, wstate, wmat,
                         table, wslot, wnslot, whist, whroll, wfb, wtb, pchunks, counts, pos_build,
                         maxdisp, cand, cand_f)
         for w in range(nw):

@@ -71,9 +71,15 @@ def _bin(pos, size, lo, dims):
     return cell, count, order
 
 
+ROW_CAPACITY = 24   # list entries per particle in the one-sweep build (more: sweep again)
+
+
 @njit(cache=True, error_model="numpy", parallel=True)
-def _scan_pairs(pos, rad, skin, size, dims, cell, cstart, order, start, nbr, fill_pass):
+def _scan_pairs(pos, rad, skin, dims, cell, cstart, order, count, rows):
+    """One sweep of the 27 neighbour cells of every particle: the j > i within r_i + r_j +
+    skin go to rows[i, :] (sorted) as long as they fit; count[i] is the true number."""
     n = pos.shape[0]
+    cap = rows.shape[1]
     nx, ny = dims[0], dims[1]
     for i in prange(n):
         c = cell[i]
@@ -81,7 +87,7 @@ def _scan_pairs(pos, rad, skin, size, dims, cell, cstart, order, start, nbr, fil
         cy = (c // nx) % ny
         cz = c // (nx * ny)
         xi, yi, zi, ri = pos[i, 0], pos[i, 1], pos[i, 2], rad[i]
-        k = start[i] if fill_pass else 0
+        k = 0
         for dz in range(-1, 2):
             z = cz + dz
             if z < 0 or z >= dims[2]:
@@ -104,21 +110,27 @@ def _scan_pairs(pos, rad, skin, size, dims, cell, cstart, order, start, nbr, fil
                         ez = pos[j, 2] - zi
                         cut = ri + rad[j] + skin
                         if ex * ex + ey * ey + ez * ez < cut * cut:
-                            if fill_pass:
-                                nbr[k] = j
+                            if k < cap:
+                                rows[i, k] = j
                             k += 1
-        if fill_pass:
+        count[i] = k
+        if k <= cap:
             # insertion sort of the row: a deterministic order, independent of cell layout
-            a = start[i]
-            for p in range(a + 1, k):
-                v = nbr[p]
+            for p in range(1, k):
+                v = rows[i, p]
                 q = p - 1
-                while q >= a and nbr[q] > v:
-                    nbr[q + 1] = nbr[q]
+                while q >= 0 and rows[i, q] > v:
+                    rows[i, q + 1] = rows[i, q]
                     q -= 1
-                nbr[q + 1] = v
-        else:
-            start[i + 1] = k
+                rows[i, q + 1] = v
+
+
+@njit(cache=True, error_model="numpy", parallel=True)
+def _gather_rows(start, rows, nbr):
+    for i in prange(start.shape[0] - 1):
+        a = start[i]
+        for k in range(start[i + 1] - a):
+            nbr[a + k] = rows[i, k]
 
 
 @njit(cache=True, error_model="numpy")
@@ -130,12 +142,19 @@ def build_pair_list(pos, rad, skin, rmax):
         return start, np.empty(0, np.int64)
     size, lo, dims = _grid(pos, 2.0 * rmax + skin)
     cell, cstart, order = _bin(pos, size, lo, dims)
-    dummy = np.empty(0, np.int64)
-    _scan_pairs(pos, rad, skin, size, dims, cell, cstart, order, start, dummy, False)
+    count = np.empty(n, np.int64)
+    cap = ROW_CAPACITY
+    while True:
+        rows = np.empty((n, cap), np.int64)
+        _scan_pairs(pos, rad, skin, dims, cell, cstart, order, count, rows)
+        need = count.max()
+        if need <= cap:
+            break
+        cap = need      # a crowded row (polydisperse or compressed): sweep again, wider
     for i in range(n):
-        start[i + 1] += start[i]
+        start[i + 1] = start[i] + count[i]
     nbr = np.empty(start[n], np.int64)
-    _scan_pairs(pos, rad, skin, size, dims, cell, cstart, order, start, nbr, True)
+    _gather_rows(start, rows, nbr)
     return start, nbr
 
 
