@@ -34,21 +34,24 @@ def history(hist, k, nx, ny, nz, vtx, vty, vtz, delta, r_eff, m_eff, g_eff, damp
     sy = hist[k, 1]
     sz = hist[k, 2]
     # rotate the stored displacement into the current tangent plane, keeping its length:
-    # project, then rescale by sqrt(|s|^2 / |p|^2) = sqrt(1 + x), x = sn^2 / |p|^2.  Per step
-    # the normal turns by a tiny angle, x ~ 1e-8, and 1 + x/2 - x^2/8 is exact to rounding
-    # for x < 1e-4 (error x^3/16); larger turns take the square root.
+    # project, then rescale by sqrt(|s|^2 / |p|^2) = sqrt(1 + x), x = sn^2 / |p|^2.  In a bed
+    # at rest x is below 1e-16 (the rescale would not change a bit): skip its division there;
+    # for small turns 1 + x/2 - x^2/8 is exact to rounding (error x^3/16 for x < 1e-4).
     sn = sx * nx + sy * ny + sz * nz
     if sn != 0.0:
+        s2 = sx * sx + sy * sy + sz * sz
         sx -= sn * nx
         sy -= sn * ny
         sz -= sn * nz
-        p2 = sx * sx + sy * sy + sz * sz
-        if p2 > 0.0:
-            x = sn * sn / p2
-            scale = 1.0 + x * (0.5 - 0.125 * x) if x < 1e-4 else math.sqrt(1.0 + x)
-            sx *= scale
-            sy *= scale
-            sz *= scale
+        sn2 = sn * sn
+        if sn2 > 1e-16 * s2:
+            p2 = sx * sx + sy * sy + sz * sz
+            if p2 > 0.0:
+                x = sn2 / p2
+                scale = 1.0 + x * (0.5 - 0.125 * x) if x < 1e-4 else math.sqrt(1.0 + x)
+                sx *= scale
+                sy *= scale
+                sz *= scale
     sx += vtx * dt
     sy += vty * dt
     sz += vtz * dt
