@@ -16,7 +16,6 @@ insertion order.  ``print(sim)`` shows the step pipeline.
 from __future__ import annotations
 
 import math
-import os
 import time as _time
 from dataclasses import dataclass
 

@@ -8,7 +8,6 @@ largest displacement since the last build could let two surfaces close the skin.
 Bit-reproducibility: rows are built per particle and sorted, so the list does not depend on
 the number of threads.
 """
-import math
 
 import numpy as np
 from numba import njit, prange

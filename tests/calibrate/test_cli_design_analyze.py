@@ -1,6 +1,5 @@
 """``calibrate design`` and ``calibrate analyze`` end to end, and their answers to bad input."""
 import json
-import shutil
 from pathlib import Path
 
 import pandas as pd

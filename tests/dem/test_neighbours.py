@@ -4,7 +4,6 @@ import numpy as np
 import pytest
 
 import dem
-from dem.kernels import walls as kw
 from dem.kernels.neighbours import build_pair_list, build_wall_list, carry_history
 
 

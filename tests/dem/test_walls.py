@@ -348,7 +348,7 @@ def test_sphere_falls_through_a_centred_hole():
 def test_spheres_stay_inside_a_cylinder_with_floor():
     sim, m = make_sim()
     Rc = 0.006
-    cyl = sim.add_wall(dem.Cylinder(radius=Rc, height=0.02, base=(0, 0, 0), axis=(0, 0, 1)), m)
+    sim.add_wall(dem.Cylinder(radius=Rc, height=0.02, base=(0, 0, 0), axis=(0, 0, 1)), m)
     sim.add_wall(dem.Plane(point=(0, 0, 0), normal=(0, 0, 1)), m)
     P = np.array([[0.002, 0.0, 0.004], [-0.002, 0.001, 0.008], [0.0, -0.002, 0.012]])
     V = np.array([[0.3, 0.1, 0.0], [-0.2, 0.3, 0.0], [0.1, -0.3, 0.1]])   # thrown at the wall
