@@ -92,7 +92,7 @@ def test_restitution_recovered(make_sim, target, e):
 def test_oblique_impact_sliding_matches_coulomb_impact(make_sim):
     """The friction acts while the normal force pushes; the restitution damping pulls a little
     at the end of a contact (unclipped, as SPEC's law and LIGGGHTS), which adds about 3.4 %
-    to the friction impulse at e = 0.5 and 0.6 % at e = 0.9: the check uses e = 0.9."""
+    to the friction impulse at e = 0.5 and 0.1 % at e = 0.9: the check uses e = 0.9."""
     mu, e, vn, vt = 0.1, 0.9, 1.0, 2.0
     assert vt > 3.5 * mu * (1 + e) * vn          # gross sliding throughout (Brach)
     sim, m = make_sim(restitution=e, friction=mu, density=RHO, shear_modulus=1e9, poisson=NU)
