@@ -42,7 +42,8 @@ def pair_forces(pos, vel, omg, rad, mass, mat, start, nbr, hist, hroll, chunks, 
     the touching pairs into cidx/crow (half of the list entries touch, at random, so a
     branch on it would be mispredicted every other entry), then the contact laws in one
     flat loop over the touching pairs (measured faster than a loop per row, whose short
-    random trip counts cost more than they save).  cidx, crow (M,) int64 are scratch.
+    random trip counts cost more than they save).  cidx, crow (M,) int64 and cgeo (M, 4)
+    (the sweep's dx, dy, dz, d^2, reused by the contact laws) are scratch.
     """
     nchunk = chunks.shape[0] - 1
     has_hroll = hroll.shape[0] > 0
@@ -93,12 +94,8 @@ def pair_forces(pos, vel, omg, rad, mass, mat, start, nbr, hist, hroll, chunks, 
             delta = rsum - d
             ai = ri - 0.5 * delta
             aj = rj - 0.5 * delta
-            # R* and m* from one division (divisions and square roots share one slow unit:
-            # they, not memory, bound this loop)
-            msum = mass[i] + mass[j]
-            inv_rm = 1.0 / (rsum * msum)
-            r_eff = ri * rj * msum * inv_rm
-            m_eff = mass[i] * mass[j] * rsum * inv_rm
+            r_eff = ri * rj / rsum
+            m_eff = mass[i] * mass[j] / (mass[i] + mass[j])
             mi = mat[i]
             mj = mat[j]
             e_eff = table[mi, mj, E_EFF]

@@ -119,27 +119,25 @@ def _incline_run(make_sim, theta_deg, mu, duration=0.1):
     sim.add_spheres(m, positions=[R * n * (1 - 1e-4)], radii=R)
     sim.add_wall(dem.Plane(point=(0, 0, 0), normal=n), m)
     dt = sim.set_time_step(0.2)
-    down = np.array([math.cos(th), 0.0, math.sin(th)])      # unit vector down the slope (-x up)
-    track = []
+    down = np.array([-math.cos(th), 0.0, -math.sin(th)])    # unit vector down the slope
     for k in range(int(duration / dt)):
         sim.run_steps(1)
         sim.angular_velocities = np.zeros((1, 3))
-        track.append((sim.time, -np.dot(sim.positions[0], down) * -1))
-    return sim, np.array(track), down, th
+    return sim, down, th
 
 
 def test_sphere_held_from_rolling_sticks_below_friction_angle(make_sim):
     mu = 0.5                                      # friction angle 26.6 deg
-    sim, track, down, th = _incline_run(make_sim, 20.0, mu)
-    slide = -np.dot(sim.positions[0], down)       # displacement down the slope, m
+    sim, down, th = _incline_run(make_sim, 20.0, mu)
+    slide = np.dot(sim.positions[0], down)        # displacement down the slope, m
     assert abs(slide) < 1e-3 * R                  # only the elastic tangential spring yields
     assert np.linalg.norm(sim.velocities[0]) < 1e-3
 
 
 def test_sphere_held_from_rolling_slides_above_friction_angle(make_sim):
     mu = 0.5
-    sim, track, down, th = _incline_run(make_sim, 35.0, mu, duration=0.15)
-    v_down = -np.dot(sim.velocities[0], down)
+    sim, down, th = _incline_run(make_sim, 35.0, mu, duration=0.15)
+    v_down = np.dot(sim.velocities[0], down)
     a_th = 9.81 * (math.sin(th) - mu * math.cos(th))
     # after the first contact transient, the speed grows at the Coulomb-sliding rate
     assert v_down == pytest.approx(a_th * sim.time, rel=0.03)
