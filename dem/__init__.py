@@ -19,12 +19,13 @@ from dem.contact_model import ContactModel
 from dem.errors import DemInputError
 from dem.materials import Interaction, Material, damping_ratio, rayleigh_time
 from dem.simulation import Simulation
+from dem.templates import SeedTemplate
 from dem.walls import Cone, Cylinder, Disk, Mesh, Plane, Rectangle, Wall, read_stl, write_stl_ascii
 from dem import factory
 from dem.labtests.measure import measure_pile_angle, measure_pile_angle_image
 
 __all__ = [
-    "Simulation", "ContactModel", "DemInputError", "Material", "Interaction", "damping_ratio",
+    "Simulation", "SeedTemplate", "ContactModel", "DemInputError", "Material", "Interaction", "damping_ratio",
     "rayleigh_time", "Plane", "Rectangle", "Cylinder", "Cone", "Disk", "Mesh", "Wall",
     "read_stl", "write_stl_ascii", "factory", "measure_pile_angle", "measure_pile_angle_image",
 ]

@@ -1,5 +1,5 @@
-"""Particle factories: sizes from a distribution, non-overlapping random placement in a box or
-a cylinder, lattices.  Pour by running the simulation; see Simulation.run_until_settled.
+"""Particle factories: sizes from a distribution, seed volumes and orientations for clumps,
+non-overlapping random placement in a box or a cylinder, lattices.  Pour by running the simulation; see Simulation.run_until_settled.
 
 Every random choice takes a seed from the caller.  Lengths in metres.
 """
@@ -28,6 +28,53 @@ def normal_radii(n: int, mean: float, sd: float, seed: int, clip: float = 3.0) -
         if not bad.any():
             return r
         r[bad] = rng.normal(mean, sd, int(bad.sum()))
+
+
+def seed_volumes(n: int, mean_volume: float, sd_volume: float, seed: int,
+                 truncate: float = 3.0) -> np.ndarray:
+    """n seed volumes (m^3) from a normal distribution truncated at +/- `truncate` sd
+    (scipy.stats.truncnorm, so the truncation is exact, not by clipping)."""
+    from scipy.stats import truncnorm
+
+    if int(n) != n or n < 1:
+        raise DemInputError(f"n = {n!r} must be an integer >= 1")
+    for nm, v in (("mean_volume", mean_volume), ("sd_volume", sd_volume), ("truncate", truncate)):
+        if not (isinstance(v, (int, float, np.floating)) and math.isfinite(v)):
+            raise DemInputError(f"{nm} = {v!r} must be a finite number")
+    if not mean_volume > 0:
+        raise DemInputError(f"mean_volume = {mean_volume!r} must be > 0 (m^3)")
+    if sd_volume < 0:
+        raise DemInputError(f"sd_volume = {sd_volume!r} must be >= 0 (m^3)")
+    if not truncate > 0:
+        raise DemInputError(f"truncate = {truncate!r} must be > 0 (standard deviations)")
+    if sd_volume == 0:
+        return np.full(int(n), float(mean_volume))
+    lo = max(-float(truncate), -mean_volume / sd_volume * (1 - 1e-9))
+    if mean_volume - truncate * sd_volume <= 0:
+        raise DemInputError(
+            f"mean_volume - truncate * sd_volume = {mean_volume - truncate * sd_volume:.4g} m^3: "
+            f"the truncation leaves non-positive volumes; use truncate < {mean_volume / sd_volume:.4g}")
+    rng = np.random.default_rng(seed)
+    return truncnorm.rvs(lo, float(truncate), loc=mean_volume, scale=sd_volume, size=int(n),
+                         random_state=rng)
+
+
+def seed_scales(n: int, mean_volume: float, sd_volume: float, seed: int,
+                truncate: float = 3.0) -> np.ndarray:
+    """Linear scale factors s = (V / mean_volume)^(1/3) of n seeds whose volumes V follow
+    the truncated normal distribution of :func:`seed_volumes`: a template at scale 1 is the
+    mean seed (the measured axes), so that scaled copies have the measured volume spread."""
+    return np.cbrt(seed_volumes(n, mean_volume, sd_volume, seed, truncate) / mean_volume)
+
+
+def random_orientations(n: int, seed: int) -> np.ndarray:
+    """n uniformly distributed random orientations as unit quaternions (w, x, y, z)."""
+    from scipy.spatial.transform import Rotation
+
+    if int(n) != n or n < 1:
+        raise DemInputError(f"n = {n!r} must be an integer >= 1")
+    q = Rotation.random(int(n), random_state=np.random.default_rng(seed)).as_quat(scalar_first=True)
+    return q * np.where(q[:, :1] < 0, -1.0, 1.0)
 
 
 def _radii(n, radii):

@@ -4,9 +4,11 @@ HDF5 layout (one file, many snapshots)::
 
     /snapshots/<index as 6 digits>/   attrs: time (s), n_particles, contact_model
         ids (N,) int64            insertion order
-        positions (N, 3) m, orientations (N, 4) quaternion (w, x, y, z; identity for spheres),
-        velocities (N, 3) m/s, angular_velocities (N, 3) rad/s, radii (N,) m,
-        material_ids (N,) int64
+        positions (N, 3) m, orientations (N, 4) quaternion (w, x, y, z; identity for free
+        spheres, the clump's for members), velocities (N, 3) m/s, angular_velocities (N, 3)
+        rad/s, radii (N,) m, material_ids (N,) int64, clump (N,) int64 (-1 free sphere)
+        clumps/ (if any): positions (B, 3) m (centres of mass), orientations (B, 4),
+            velocities (B, 3), angular_velocities (B, 3), masses (B,) kg
 
 VTK: XML PolyData (.vtp), one vertex per sphere with point data "radius", "velocity",
 "angular_velocity", "id" and "material"; in ParaView apply the Glyph filter (sphere, scale
@@ -39,7 +41,19 @@ def write_snapshot(sim, path, group: str | None = None) -> str:
         g.create_dataset("positions", data=sim.positions)
         quat = np.zeros((n, 4))
         quat[:, 0] = 1.0
+        body = sim.sphere_clumps
+        if sim.n_clumps:
+            cq = sim.clump_orientations
+            quat[body >= 0] = cq[body[body >= 0]]
         g.create_dataset("orientations", data=quat)
+        g.create_dataset("clump", data=body)
+        if sim.n_clumps:
+            c = g.create_group("clumps")
+            c.create_dataset("positions", data=sim.clump_positions)
+            c.create_dataset("orientations", data=sim.clump_orientations)
+            c.create_dataset("velocities", data=sim.clump_velocities)
+            c.create_dataset("angular_velocities", data=sim.clump_angular_velocities)
+            c.create_dataset("masses", data=sim.clump_masses)
         g.create_dataset("velocities", data=sim.velocities)
         g.create_dataset("angular_velocities", data=sim.angular_velocities)
         g.create_dataset("radii", data=sim.radii)
@@ -53,7 +67,9 @@ def read_snapshot(path, group: str | None = None) -> dict:
         snaps = f["snapshots"]
         name = group or sorted(snaps)[-1]
         g = snaps[name]
-        out = {k: g[k][()] for k in g}
+        out = {k: g[k][()] for k in g if isinstance(g[k], h5py.Dataset)}
+        if "clumps" in g:
+            out["clumps"] = {k: g["clumps"][k][()] for k in g["clumps"]}
         out["time"] = float(g.attrs["time"])
     return out
 

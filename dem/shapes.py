@@ -10,7 +10,8 @@ with L the length, W the width and T the thickness.  Any consistent length unit 
 volume comes out in that unit cubed.  The formula is homogeneous of degree 3 in the axes
 (B is of degree 1), which is what :func:`scale_axes_to_volume` uses.
 
-Seed templates (multi-sphere fills of an (L, W, T) outline) are added to this module later.
+Seed templates (multi-sphere fills of an (L, W, T) outline, their union mass properties)
+are in :mod:`dem.templates`; ``dem.SeedTemplate`` is re-exported at the package level.
 """
 from __future__ import annotations
 

@@ -43,7 +43,7 @@ class RunStats:
 
 
 class Simulation:
-    """A DEM simulation of spheres and walls.
+    """A DEM simulation of spheres, rigid clumps of spheres (multi-sphere seeds) and walls.
 
     gravity: (3,) m/s^2.  skin: Verlet skin of the neighbour lists (m); default half the
     smallest particle radius at the first run.  contact_model: a :class:`ContactModel`;
@@ -97,6 +97,20 @@ class Simulation:
         self._wforce = np.zeros((0, 3))
         self._wtorque = np.zeros((0, 3))
         self._stats = np.zeros(3)
+        # clumps (see dem/kernels/bodies.py): per sphere its body (-1 free) and its centre
+        # in the body frame; per body the rigid-body state
+        self._body = np.zeros(0, np.int64)
+        self._rel = np.zeros((0, 3))
+        self._bfirst = np.zeros(1, np.int64)
+        self._bpos = np.zeros((0, 3))
+        self._bvel = np.zeros((0, 3))
+        self._bang = np.zeros((0, 3))
+        self._bquat = np.zeros((0, 4))
+        self._bqt = np.zeros((0, 4))       # principal frame -> template frame
+        self._bmass = np.zeros(0)
+        self._binert = np.zeros((0, 3))
+        self._bforce = np.zeros((0, 3))
+        self._btorque = np.zeros((0, 3))
         self._checked_upto = 0
         self._forces_valid = False
         self._walls_dirty = True
@@ -189,6 +203,11 @@ class Simulation:
         V = vec3("velocities", velocities)
         W = vec3("angular_velocities", angular_velocities)
         mass = mat.density * 4.0 / 3.0 * math.pi * R ** 3
+        return self._append_spheres(mat, P, R, V, W, mass, np.full(n, -1, np.int64),
+                                    np.zeros((n, 3)))
+
+    def _append_spheres(self, mat, P, R, V, W, mass, body, rel):
+        n = P.shape[0]
         first = self.n_particles
         cat = np.concatenate
         self._pos = cat([self._pos, P])
@@ -197,6 +216,8 @@ class Simulation:
         self._rad = cat([self._rad, R])
         self._mass = cat([self._mass, mass])
         self._inertia = cat([self._inertia, 0.4 * mass * R ** 2])
+        self._body = cat([self._body, body])
+        self._rel = cat([self._rel, rel])
         self._mat = cat([self._mat, np.full(n, mat.index, np.int64)])
         self._force = cat([self._force, np.zeros((n, 3))])
         self._torque = cat([self._torque, np.zeros((n, 3))])
@@ -211,6 +232,94 @@ class Simulation:
         self._wstart = cat([self._wstart, np.full(n, self._wstart[-1], np.int64)])
         self._forces_valid = False
         return np.arange(first, first + n)
+
+    def add_clumps(self, template, material, positions, orientations=None, velocities=None,
+                   angular_velocities=None, scales=None, keep_seed_mass: bool = False):
+        """Add rigid clumps of a :class:`dem.SeedTemplate`.
+
+        positions (N, 3): centres of mass, m; orientations (N, 4): unit quaternions (w, x,
+        y, z) turning the template frame into the world frame (default identity);
+        velocities (N, 3) m/s and angular_velocities (N, 3) rad/s of the bodies; scales
+        (N,) or one number: linear scale factors of the template.  Mass and inertia are
+        those of the union of the members (:meth:`SeedTemplate.mass_properties`) at the
+        material's density, or at the density that keeps the real seed's mass if
+        keep_seed_mass.  Returns the indices of the new clumps.
+        """
+        from scipy.spatial.transform import Rotation
+
+        from dem.templates import SeedTemplate
+
+        if not isinstance(template, SeedTemplate):
+            raise DemInputError(f"template must be a dem.SeedTemplate, got {type(template).__name__}")
+        mat = self._material(material)
+        P = np.asarray(positions, dtype=float)
+        if P.ndim == 1 and P.size == 3:
+            P = P.reshape(1, 3)
+        if P.ndim != 2 or P.shape[1] != 3 or not np.all(np.isfinite(P)):
+            raise DemInputError(f"clump positions must be finite with shape (N, 3), got {P.shape}")
+        n = P.shape[0]
+
+        def arr(name, X, width, default):
+            if X is None:
+                return np.tile(np.asarray(default, float), (n, 1))
+            X = np.asarray(X, dtype=float)
+            X = np.broadcast_to(X, (n, width)).copy() if X.shape == (width,) else X
+            if X.shape != (n, width) or not np.all(np.isfinite(X)):
+                raise DemInputError(f"{name} must be finite with shape ({n}, {width}), got {X.shape}")
+            return X
+
+        Q = arr("orientations", orientations, 4, (1.0, 0.0, 0.0, 0.0))
+        norm = np.linalg.norm(Q, axis=1)
+        if np.any(norm < 1e-12):
+            raise DemInputError("orientations must be nonzero quaternions (w, x, y, z)")
+        Q = Q / norm[:, None]
+        V = arr("velocities", velocities, 3, (0.0, 0.0, 0.0))
+        W = arr("angular_velocities", angular_velocities, 3, (0.0, 0.0, 0.0))
+        S = np.broadcast_to(np.asarray(1.0 if scales is None else scales, float), (n,)).copy() \
+            if np.ndim(scales) == 0 else np.asarray(scales, float).reshape(-1)
+        if S.shape != (n,) or not np.all(np.isfinite(S)) or np.any(S <= 0):
+            raise DemInputError(f"scales must be > 0 with shape ({n},) or one number")
+        m1, _, I1 = template.mass_properties(mat.density, keep_seed_mass)
+        evals, evecs = np.linalg.eigh(I1)          # columns: principal axes, template frame
+        if np.linalg.det(evecs) < 0:
+            evecs[:, 2] *= -1.0
+        qt = Rotation.from_matrix(evecs)           # principal frame -> template frame
+        rel1 = template.sphere_centers @ evecs     # member centres in the principal frame
+        k = template.n_spheres
+        rot_t = Rotation.from_quat(Q, scalar_first=True)
+        rot_b = rot_t * qt                          # principal frame -> world
+        qb = rot_b.as_quat(scalar_first=True)
+        R = rot_b.as_matrix()                      # (n, 3, 3)
+        bmass = m1 * S ** 3
+        binert = evals[None, :] * (S ** 5)[:, None]
+        # world angular momentum L = R diag(I) R^T w
+        wb = np.einsum("nji,nj->ni", R, W)
+        bang = np.einsum("nij,nj->ni", R, wb * binert)
+        rel = (rel1[None, :, :] * S[:, None, None]).reshape(-1, 3)
+        offs = np.einsum("nij,nkj->nki", R, rel.reshape(n, k, 3))
+        mp = (P[:, None, :] + offs).reshape(-1, 3)
+        mv = (V[:, None, :] + np.cross(W[:, None, :], offs)).reshape(-1, 3)
+        mw = np.repeat(W, k, axis=0)
+        mr = (template.sphere_radii[None, :] * S[:, None]).reshape(-1)
+        nb0 = self.n_clumps
+        body = np.repeat(np.arange(nb0, nb0 + n, dtype=np.int64), k)
+        first = self.n_particles
+        # a member contact damps with an equal share of the clump's mass: a clump resting on
+        # k members then behaves as k spheres of those masses (a flat drop rebounds with the
+        # input restitution); gravity acts on the clump, not on the members
+        self._append_spheres(mat, mp, mr, mv, mw, np.repeat(bmass / k, k), body, rel)
+        cat = np.concatenate
+        self._bfirst = cat([self._bfirst, first + k * np.arange(1, n + 1, dtype=np.int64)])
+        self._bpos = cat([self._bpos, P])
+        self._bvel = cat([self._bvel, V])
+        self._bang = cat([self._bang, bang])
+        self._bquat = cat([self._bquat, qb])
+        self._bqt = cat([self._bqt, np.tile(qt.as_quat(scalar_first=True), (n, 1))])
+        self._bmass = cat([self._bmass, bmass])
+        self._binert = cat([self._binert, binert])
+        self._bforce = cat([self._bforce, np.zeros((n, 3))])
+        self._btorque = cat([self._btorque, np.zeros((n, 3))])
+        return np.arange(nb0, nb0 + n)
 
     def add_wall(self, geometry: Geometry, material, name: str | None = None) -> Wall:
         """Add a wall of `geometry` (Plane, Rectangle, Cylinder, Cone, Disk, Mesh) made of
@@ -376,7 +485,9 @@ class Simulation:
             self._wvel_t, self._wvel_v, self._wnseg, self._wremove, self._waxis, self._womega,
             self._wextent, self._wbuild, self._wstart, self._welem, self._wslot, self._wnslot,
             self._whist,
-            whroll, self._wforce, self._wtorque, nthreads, need_hroll, self._stats)
+            whroll, self._wforce, self._wtorque, nthreads, need_hroll, self._stats,
+            self._body, self._bfirst, self._bpos, self._bvel, self._bang, self._bquat,
+            self._bmass, self._binert, self._bforce, self._btorque, self._rel)
         self.time, self._start, self._nbr, self._hist, hroll, self._wstart, self._welem = out
         if need_hroll:
             self._hroll = hroll
@@ -447,7 +558,7 @@ class Simulation:
         if not float(max_time) > 0:
             raise DemInputError(f"max_time = {max_time!r} must be > 0 (s)")
         self._prepare()
-        thr = kinetic_energy if kinetic_energy is not None else 0.5 * self._mass.sum() * rms_speed ** 2
+        thr = kinetic_energy if kinetic_energy is not None else 0.5 * self.total_mass * rms_speed ** 2
         check = check_every or max(50 * self._dt, 0.01)
         t_end = self.time + float(max_time)
         t_min = self.time + float(min_time)
@@ -473,6 +584,7 @@ class Simulation:
         p = np.asarray(p, float)
         if p.shape != self._pos.shape:
             raise DemInputError(f"positions must have shape {self._pos.shape}")
+        self._refuse_member_edit("positions", self._pos, p)
         self._pos[:] = p
         self._forces_valid = False
 
@@ -485,6 +597,7 @@ class Simulation:
         v = np.asarray(v, float)
         if v.shape != self._vel.shape:
             raise DemInputError(f"velocities must have shape {self._vel.shape}")
+        self._refuse_member_edit("velocities", self._vel, v)
         self._vel[:] = v
         self._forces_valid = False
 
@@ -497,12 +610,126 @@ class Simulation:
         w = np.asarray(w, float)
         if w.shape != self._omg.shape:
             raise DemInputError(f"angular_velocities must have shape {self._omg.shape}")
+        self._refuse_member_edit("angular_velocities", self._omg, w)
         self._omg[:] = w
         self._forces_valid = False
+
+    def _refuse_member_edit(self, name, old, new):
+        member = self._body >= 0
+        if member.any() and not np.array_equal(old[member], new[member]):
+            raise DemInputError(f"{name} of clump members follow their clump: set "
+                                f"clump_{name} instead")
 
     @property
     def radii(self) -> np.ndarray:
         return self._rad.copy()
+
+    # ------------------------------------------------------------------ clumps
+    @property
+    def n_clumps(self) -> int:
+        return self._bpos.shape[0]
+
+    @property
+    def sphere_clumps(self) -> np.ndarray:
+        """The clump of each sphere (-1 for a free sphere)."""
+        return self._body.copy()
+
+    @property
+    def clump_positions(self) -> np.ndarray:
+        """Centres of mass of the clumps (n_clumps, 3), m."""
+        return self._bpos.copy()
+
+    @clump_positions.setter
+    def clump_positions(self, p):
+        self._bpos[:] = self._clump_array("clump_positions", p, 3)
+        self._place_members()
+
+    @property
+    def clump_velocities(self) -> np.ndarray:
+        return self._bvel.copy()
+
+    @clump_velocities.setter
+    def clump_velocities(self, v):
+        self._bvel[:] = self._clump_array("clump_velocities", v, 3)
+        self._place_members()
+
+    @property
+    def clump_orientations(self) -> np.ndarray:
+        """Unit quaternions (w, x, y, z) turning each clump's template frame into the world."""
+        from scipy.spatial.transform import Rotation
+        if not self.n_clumps:
+            return np.zeros((0, 4))
+        rb = Rotation.from_quat(self._bquat, scalar_first=True)
+        rt = Rotation.from_quat(self._bqt, scalar_first=True)
+        q = (rb * rt.inv()).as_quat(scalar_first=True)
+        return q * np.where(q[:, :1] < 0, -1.0, 1.0)
+
+    @clump_orientations.setter
+    def clump_orientations(self, q):
+        from scipy.spatial.transform import Rotation
+        w = self.clump_angular_velocities
+        q = self._clump_array("clump_orientations", q, 4)
+        if np.any(np.linalg.norm(q, axis=1) < 1e-12):
+            raise DemInputError("clump_orientations must be nonzero quaternions (w, x, y, z)")
+        rb = Rotation.from_quat(q, scalar_first=True) * Rotation.from_quat(self._bqt, scalar_first=True)
+        self._bquat[:] = rb.as_quat(scalar_first=True)
+        self._set_angular(w)
+
+    @property
+    def clump_angular_velocities(self) -> np.ndarray:
+        """World-frame angular velocities of the clumps (n_clumps, 3), rad/s."""
+        R = self._clump_matrices()
+        Lb = np.einsum("nji,nj->ni", R, self._bang) / self._binert
+        return np.einsum("nij,nj->ni", R, Lb)
+
+    @clump_angular_velocities.setter
+    def clump_angular_velocities(self, w):
+        self._set_angular(self._clump_array("clump_angular_velocities", w, 3))
+
+    @property
+    def clump_angular_momenta(self) -> np.ndarray:
+        """World-frame angular momenta about each clump's centre of mass, kg m^2/s."""
+        return self._bang.copy()
+
+    @property
+    def clump_masses(self) -> np.ndarray:
+        return self._bmass.copy()
+
+    @property
+    def clump_principal_inertia(self) -> np.ndarray:
+        """Principal moments of inertia of each clump (n_clumps, 3), kg m^2."""
+        return self._binert.copy()
+
+    @property
+    def total_mass(self) -> float:
+        """Mass of all free spheres and clumps, kg."""
+        return float(self._mass[self._body < 0].sum() + self._bmass.sum())
+
+    def _clump_matrices(self):
+        from scipy.spatial.transform import Rotation
+        if not self.n_clumps:
+            return np.zeros((0, 3, 3))
+        return Rotation.from_quat(self._bquat, scalar_first=True).as_matrix()
+
+    def _clump_array(self, name, X, width):
+        X = np.asarray(X, float)
+        if X.shape != (self.n_clumps, width) or not np.all(np.isfinite(X)):
+            raise DemInputError(f"{name} must be finite with shape ({self.n_clumps}, {width})")
+        return X
+
+    def _set_angular(self, w):
+        R = self._clump_matrices()
+        wb = np.einsum("nji,nj->ni", R, w)
+        self._bang[:] = np.einsum("nij,nj->ni", R, wb * self._binert)
+        self._place_members()
+
+    def _place_members(self):
+        from dem.kernels.bodies import place_members
+        if self.n_clumps:
+            self._bquat /= np.linalg.norm(self._bquat, axis=1)[:, None]
+            place_members(self._bfirst, self._bpos, self._bvel, self._bang, self._bquat,
+                          self._binert, self._rel, self._pos, self._vel, self._omg)
+        self._forces_valid = False
 
     @property
     def masses(self) -> np.ndarray:
@@ -540,13 +767,27 @@ class Simulation:
         return float(self.contacts_per_particle().mean()) if self.n_particles else 0.0
 
     def kinetic_energy(self, split: bool = False):
-        """Kinetic energy, J (translational + rotational; a pair if split)."""
-        et, er = _energy.kinetic_energy(self._vel, self._omg, self._mass, self._inertia)
+        """Kinetic energy, J (translational + rotational; a pair if split), of the free
+        spheres and the clumps."""
+        free = self._body < 0
+        if free.all():
+            et, er = _energy.kinetic_energy(self._vel, self._omg, self._mass, self._inertia)
+        else:
+            et, er = _energy.kinetic_energy(self._vel[free], self._omg[free], self._mass[free],
+                                            self._inertia[free])
+        if self.n_clumps:
+            from dem.kernels.bodies import body_kinetic_energy
+            bt, br = body_kinetic_energy(self._bvel, self._bang, self._bquat, self._bmass,
+                                         self._binert)
+            et += bt
+            er += br
         return (et, er) if split else et + er
 
     def potential_energy(self) -> float:
         """Gravitational potential energy relative to the origin, J."""
-        return float(-(self._mass[:, None] * self._pos * self.gravity).sum())
+        free = self._body < 0
+        return float(-(self._mass[free, None] * self._pos[free] * self.gravity).sum()
+                     - (self._bmass[:, None] * self._bpos * self.gravity).sum())
 
     def elastic_energy(self) -> float:
         """Elastic energy stored in the contacts, J (Hertz normal + tangential spring)."""
@@ -583,11 +824,14 @@ class Simulation:
             "rebuilt when displacements could close the skin; contact history carried over",
             f"4. pair contacts: {m}",
             "5. per particle: gravity, wall contacts (same laws), half kick; wall loads recorded",
+            "6. clumps: member loads summed into each body (force, torque about the centre of "
+            "mass), half kick of momentum and angular momentum, free rotation split about the "
+            "principal axes, drift; members moved with their body",
         ]
 
     def __repr__(self):
         dt = f"{self._dt:.3g} s" if self._dt else "unset"
         lines = [f"Simulation(t = {self.time:.6g} s, {self.n_particles} spheres, "
-                 f"{len(self.walls)} walls, dt = {dt})"]
+                 f"{self.n_clumps} clumps, {len(self.walls)} walls, dt = {dt})"]
         lines += ["  " + s for s in self.pipeline()]
         return "\n".join(lines)

@@ -24,6 +24,7 @@ from numba import njit, prange
 from dem.contact.normal import hertz as normal_law  # slot: normal
 from dem.contact.tangential import history as tangential_law  # slot: tangential
 from dem.contact.rolling import cdt as rolling_law  # slot: rolling
+from dem.kernels.bodies import body_update
 from dem.kernels.neighbours import balanced_chunks, build_pair_list, build_wall_list, carry_history
 from dem.kernels.walls import closest_point, to_wall_frame
 
@@ -144,11 +145,13 @@ def pair_forces(pos, vel, omg, rad, mass, mat, start, nbr, hist, hroll, chunks, 
 def particle_update(mode, pos, vel, omg, rad, mass, inertia, mat, force, torque, ftbuf,
                     gravity, dt, wstart, welem, etype, eparam, ewall, wstate, wmat, table,
                     wslot, wnslot, whist, whroll, wforce_buf, wtorque_buf, pchunks, counts,
-                    pos_build, maxdisp, cand, cand_f):
+                    pos_build, maxdisp, cand, cand_f, body):
     """Per particle: sum pair buffers, add gravity and wall contacts, integrate.
 
     mode 0: forces only; 1: forces then final half kick; 2: final half kick, then the next
     step's half kick and drift (fused), tracking the displacement since the last list build.
+    Clump members (body[i] >= 0) get their contact loads only (no gravity, no motion):
+    bodies.body_update sums them into the body and moves the members.
     """
     nchunk = pchunks.shape[0] - 1
     nbuf = ftbuf.shape[0]
@@ -163,9 +166,11 @@ def particle_update(mode, pos, vel, omg, rad, mass, inertia, mat, force, torque,
         cf = cand_f[c]
         for i in range(pchunks[c], pchunks[c + 1]):
             mi = mass[i]
-            fx = mi * gravity[0]
-            fy = mi * gravity[1]
-            fz = mi * gravity[2]
+            free = body[i] < 0
+            mg = mi if free else 0.0
+            fx = mg * gravity[0]
+            fy = mg * gravity[1]
+            fz = mg * gravity[2]
             tx = 0.0
             ty = 0.0
             tz = 0.0
@@ -324,7 +329,7 @@ def particle_update(mode, pos, vel, omg, rad, mass, inertia, mat, force, torque,
             torque[i, 0] = tx
             torque[i, 1] = ty
             torque[i, 2] = tz
-            if mode == 0:
+            if mode == 0 or not free:
                 continue
             # ---- velocity Verlet: final half kick of this step
             im = h / mi
@@ -358,12 +363,16 @@ def particle_update(mode, pos, vel, omg, rad, mass, inertia, mat, force, torque,
 
 
 @njit(cache=True, error_model="numpy", parallel=True)
-def kick_drift(pos, vel, omg, mass, inertia, force, torque, dt, pchunks, pos_build, maxdisp):
-    """First half kick and drift of a step (only at the start of a run() call)."""
+def kick_drift(pos, vel, omg, mass, inertia, force, torque, dt, pchunks, pos_build, maxdisp,
+               body):
+    """First half kick and drift of a step (only at the start of a run() call); clump
+    members are moved by bodies.body_update."""
     h = 0.5 * dt
     for c in prange(pchunks.shape[0] - 1):
         dmax2 = 0.0
         for i in range(pchunks[c], pchunks[c + 1]):
+            if body[i] >= 0:
+                continue
             im = h / mass[i]
             ii = h / inertia[i]
             for d in range(3):
@@ -469,11 +478,12 @@ def advance(nsteps, t, dt, forces_valid, gravity, skin, pos, vel, omg, rad, mass
             mat, force, torque, table, start, nbr, hist, hroll, pos_build, etype, eparam,
             ewall, wstate, wmat, wvel_t, wvel_v, wnseg, wremove, waxis, womega, wextent,
             wbuild, wstart, welem, wslot, wnslot, whist, whroll, wforce, wtorque, nthreads, need_hroll,
-            stats):
+            stats, body, bfirst, bpos, bvel, bang, bquat, bmass, binert, bforce, btorque, rel):
     """Advance nsteps steps of dt seconds from time t; returns the (possibly rebuilt) lists.
 
     stats (out, float64): [0] pair contacts, [1] wall contacts at the last step,
-    [2] list rebuilds during the call.
+    [2] list rebuilds during the call.  body ... rel: the clumps (see kernels/bodies.py);
+    body (N,) is the clump of each sphere, -1 for a free sphere.
     """
     n = pos.shape[0]
     nw = wstate.shape[0]
@@ -487,6 +497,8 @@ def advance(nsteps, t, dt, forces_valid, gravity, skin, pos, vel, omg, rad, mass
     wtb = np.zeros((nthreads, nw, 3))
     counts = np.zeros((nthreads, 2), np.int64)
     maxdisp = np.zeros(nthreads)
+    nb = bpos.shape[0]
+    bmaxdisp = np.zeros(max(nb, 1))
     cand = np.zeros((nthreads, 4 * MAX_WALL_CONTACTS, 3), np.int64)
     cand_f = np.zeros((nthreads, 4 * MAX_WALL_CONTACTS, 7))
     pchunks = _particle_chunks(wstart, nthreads)
@@ -501,13 +513,17 @@ def advance(nsteps, t, dt, forces_valid, gravity, skin, pos, vel, omg, rad, mass
         if step >= 0:
             if step == 0:
                 kick_drift(pos, vel, omg, mass, inertia, force, torque, dt, pchunks,
-                           pos_build, maxdisp)
+                           pos_build, maxdisp, body)
+                if nb > 0:
+                    body_update(3, dt, gravity, bfirst, bpos, bvel, bang, bquat, bmass, binert,
+                                bforce, btorque, rel, pos, vel, omg, force, torque, pos_build,
+                                bmaxdisp)
             update_walls(t, dt, wstate, wvel_t, wvel_v, wnseg, wremove, waxis, womega)
             t += dt
-        dmax = math.sqrt(maxdisp.max())
+        dmax = math.sqrt(max(maxdisp.max(), bmaxdisp.max()))
         wshift = _wall_shift(wstate, wbuild, wextent) if nw > 0 else 0.0
         if step < 0 or max(2.0 * dmax, dmax + wshift) > skin:
-            new_start, new_nbr = build_pair_list(pos, rad, skin, rmax)
+            new_start, new_nbr = build_pair_list(pos, rad, skin, rmax, body)
             new_hist = np.zeros((new_nbr.shape[0], 3))
             carry_history(start, nbr, hist, new_start, new_nbr, new_hist)
             if has_hroll:
@@ -523,6 +539,7 @@ def advance(nsteps, t, dt, forces_valid, gravity, skin, pos, vel, omg, rad, mass
                 wbuild[w, 2] = wstate[w, 2]
                 wbuild[w, 3] = wstate[w, 23]
             maxdisp[:] = 0.0
+            bmaxdisp[:] = 0.0
             chunks = _pair_chunks(pos, rad, start, nbr, nthreads)
             pchunks = _particle_chunks(wstart, nthreads)
             cidx = np.empty(nbr.shape[0], np.int64)
@@ -539,7 +556,10 @@ def advance(nsteps, t, dt, forces_valid, gravity, skin, pos, vel, omg, rad, mass
         particle_update(mode, pos, vel, omg, rad, mass, inertia, mat, force, torque, ftbuf,
                         gravity, dt_hist, wstart, welem, etype, eparam, ewall, wstate, wmat,
                         table, wslot, wnslot, whist, whroll, wfb, wtb, pchunks, counts, pos_build,
-                        maxdisp, cand, cand_f)
+                        maxdisp, cand, cand_f, body)
+        if nb > 0:
+            body_update(mode, dt_hist, gravity, bfirst, bpos, bvel, bang, bquat, bmass, binert,
+                        bforce, btorque, rel, pos, vel, omg, force, torque, pos_build, bmaxdisp)
         for w in range(nw):
             for d in range(3):
                 s1 = 0.0

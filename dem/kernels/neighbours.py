@@ -74,9 +74,10 @@ ROW_CAPACITY = 24   # list entries per particle in the one-sweep build (more: sw
 
 
 @njit(cache=True, error_model="numpy", parallel=True)
-def _scan_pairs(pos, rad, skin, dims, cell, cstart, order, count, rows):
+def _scan_pairs(pos, rad, skin, dims, cell, cstart, order, count, rows, body):
     """One sweep of the 27 neighbour cells of every particle: the j > i within r_i + r_j +
-    skin go to rows[i, :] (sorted) as long as they fit; count[i] is the true number."""
+    skin go to rows[i, :] (sorted) as long as they fit; count[i] is the true number.
+    Members of one clump (body[i] == body[j] >= 0) are never paired."""
     n = pos.shape[0]
     cap = rows.shape[1]
     nx, ny = dims[0], dims[1]
@@ -86,6 +87,7 @@ def _scan_pairs(pos, rad, skin, dims, cell, cstart, order, count, rows):
         cy = (c // nx) % ny
         cz = c // (nx * ny)
         xi, yi, zi, ri = pos[i, 0], pos[i, 1], pos[i, 2], rad[i]
+        bi = body[i]
         k = 0
         for dz in range(-1, 2):
             z = cz + dz
@@ -102,7 +104,7 @@ def _scan_pairs(pos, rad, skin, dims, cell, cstart, order, count, rows):
                     cc = (z * ny + y) * nx + x
                     for m in range(cstart[cc], cstart[cc + 1]):
                         j = order[m]
-                        if j <= i:
+                        if j <= i or (bi >= 0 and body[j] == bi):
                             continue
                         ex = pos[j, 0] - xi
                         ey = pos[j, 1] - yi
@@ -133,8 +135,9 @@ def _gather_rows(start, rows, nbr):
 
 
 @njit(cache=True, error_model="numpy")
-def build_pair_list(pos, rad, skin, rmax):
-    """Half neighbour list (start (N+1,), nbr (M,)) of pairs closer than r_i + r_j + skin."""
+def build_pair_list(pos, rad, skin, rmax, body):
+    """Half neighbour list (start (N+1,), nbr (M,)) of pairs closer than r_i + r_j + skin;
+    body (N,) int64: the clump of each sphere (-1 free), members of one clump not paired."""
     n = pos.shape[0]
     start = np.zeros(n + 1, np.int64)
     if n == 0:
@@ -145,7 +148,7 @@ def build_pair_list(pos, rad, skin, rmax):
     cap = ROW_CAPACITY
     while True:
         rows = np.empty((n, cap), np.int64)
-        _scan_pairs(pos, rad, skin, dims, cell, cstart, order, count, rows)
+        _scan_pairs(pos, rad, skin, dims, cell, cstart, order, count, rows, body)
         need = count.max()
         if need <= cap:
             break

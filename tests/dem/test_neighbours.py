@@ -7,6 +7,11 @@ import dem
 from dem.kernels.neighbours import build_pair_list, build_wall_list, carry_history
 
 
+def _free(n):
+    """No clumps: every sphere free."""
+    return np.full(n, -1, np.int64)
+
+
 def reference_pairs(pos, rad, skin):
     """All i < j with |x_i - x_j| < r_i + r_j + skin, by brute force."""
     d = np.linalg.norm(pos[:, None] - pos[None], axis=2)
@@ -38,7 +43,7 @@ def test_pair_list_matches_brute_force(outlier, skin):
     pos, rad = random_spheres(400, seed=3)
     if outlier is not None:         # one particle flown far away: coarser cells, same list
         pos[17] = outlier
-    start, nbr = build_pair_list(pos, rad, skin, rad.max())
+    start, nbr = build_pair_list(pos, rad, skin, rad.max(), _free(len(pos)))
     assert start.shape == (len(pos) + 1,) and start[0] == 0 and start[-1] == len(nbr)
     got = csr_pairs(start, nbr)
     want = reference_pairs(pos, rad, skin)
@@ -52,24 +57,24 @@ def test_pair_list_clustered_outlier_and_edge_cases():
     # two particles only, within the cut-off; a row per particle even if empty
     pos = np.array([[0.0, 0.0, 0.0], [0.0021, 0.0, 0.0], [5.0, 5.0, 5.0]])
     rad = np.array([1e-3, 1e-3, 1e-3])
-    start, nbr = build_pair_list(pos, rad, 2e-4, 1e-3)
+    start, nbr = build_pair_list(pos, rad, 2e-4, 1e-3, _free(len(pos)))
     assert csr_pairs(start, nbr) == {(0, 1)}
-    start, nbr = build_pair_list(pos, rad, 5e-5, 1e-3)   # 2.1 mm > 2 mm + 0.05 mm
+    start, nbr = build_pair_list(pos, rad, 5e-5, 1e-3, _free(len(pos)))   # 2.1 mm > 2 mm + 0.05 mm
     assert csr_pairs(start, nbr) == set()
-    start, nbr = build_pair_list(np.zeros((0, 3)), np.zeros(0), 1e-4, 1e-3)
+    start, nbr = build_pair_list(np.zeros((0, 3)), np.zeros(0), 1e-4, 1e-3, _free(0))
     assert start.tolist() == [0] and nbr.size == 0
 
 
 def test_carry_history_keeps_surviving_pairs_and_zeros_new_ones():
     pos, rad = random_spheres(150, seed=8, box=0.015)
     skin = 3e-4
-    s0, n0 = build_pair_list(pos, rad, skin, rad.max())
+    s0, n0 = build_pair_list(pos, rad, skin, rad.max(), _free(len(pos)))
     # identifiable history: row k of pair (i, j) holds (i, j, 1)
     rows0 = np.repeat(np.arange(len(pos)), np.diff(s0))
     h0 = np.column_stack([rows0, n0, np.ones(len(n0))]).astype(float)
     rng = np.random.default_rng(9)
     pos1 = pos + rng.normal(0, 3e-4, size=pos.shape)
-    s1, n1 = build_pair_list(pos1, rad, skin, rad.max())
+    s1, n1 = build_pair_list(pos1, rad, skin, rad.max(), _free(len(pos1)))
     h1 = np.full((len(n1), 3), np.nan)
     carry_history(s0, n0, h0, s1, n1, h1)
     old = csr_pairs(s0, n0)

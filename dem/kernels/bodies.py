@@ -1,0 +1,216 @@
+"""Rigid clumps (multi-sphere bodies): member loads summed into the body, the body moved,
+the members moved with it (njit).
+
+Body state, structure of arrays (nb bodies): bpos (nb, 3) centre of mass m, bvel (nb, 3)
+m/s, bang (nb, 3) angular momentum in the world frame kg m^2/s, bquat (nb, 4) orientation
+(w, x, y, z), body frame -> world, body frame = principal axes, bmass (nb,) kg, binert
+(nb, 3) principal moments kg m^2, bfirst (nb + 1,) member sphere ranges (members are
+contiguous), rel (N, 3) member centres in the body frame (m; zero for free spheres).
+
+Integrator: velocity Verlet for the centre of mass, and for the rotation the angular
+momentum kicked by the torque with the free rotation in between split into exact rotations
+about the principal axes, 3-2-1-2-3 with half, half, full, half, half steps (the symmetric
+splitting of Dullweber, Leimkuhler & McLachlan 1997, "NO_SQUISH" of Miller et al. 2002).
+Each sub-rotation conserves the world angular momentum exactly and the composition is
+symplectic and time-reversible, so a torque-free body keeps its angular momentum to
+rounding and its kinetic energy within a bounded O(dt^2) oscillation over long runs.
+"""
+import math
+
+import numpy as np
+from numba import njit, prange
+
+
+@njit(inline="always")
+def quat_to_matrix(q0, q1, q2, q3):
+    """Rotation matrix (row-major 9-tuple) of the unit quaternion (w, x, y, z)."""
+    return (1.0 - 2.0 * (q2 * q2 + q3 * q3), 2.0 * (q1 * q2 - q0 * q3), 2.0 * (q1 * q3 + q0 * q2),
+            2.0 * (q1 * q2 + q0 * q3), 1.0 - 2.0 * (q1 * q1 + q3 * q3), 2.0 * (q2 * q3 - q0 * q1),
+            2.0 * (q1 * q3 - q0 * q2), 2.0 * (q2 * q3 + q0 * q1), 1.0 - 2.0 * (q1 * q1 + q2 * q2))
+
+
+@njit(inline="always")
+def _omega(R, L0, L1, L2, I0, I1, I2):
+    """World angular velocity R diag(1/I) R^T L."""
+    b0 = (R[0] * L0 + R[3] * L1 + R[6] * L2) / I0
+    b1 = (R[1] * L0 + R[4] * L1 + R[7] * L2) / I1
+    b2 = (R[2] * L0 + R[5] * L1 + R[8] * L2) / I2
+    return (R[0] * b0 + R[1] * b1 + R[2] * b2,
+            R[3] * b0 + R[4] * b1 + R[5] * b2,
+            R[6] * b0 + R[7] * b1 + R[8] * b2)
+
+
+@njit(inline="always")
+def _axis_rotation(ax, tau, q, Lb, inert):
+    """Free rotation about body axis `ax` for time tau: the body turns by phi = tau Lb/I
+    about that axis (q <- q (cos phi/2, sin phi/2 e_ax)); the body-frame momentum turns by
+    -phi.  q (4,) and Lb (3,) are updated in place."""
+    phi = tau * Lb[ax] / inert[ax]
+    c = math.cos(phi)
+    s = math.sin(phi)
+    a = (ax + 1) % 3
+    b = (ax + 2) % 3
+    la, lb = Lb[a], Lb[b]
+    Lb[a] = c * la + s * lb
+    Lb[b] = -s * la + c * lb
+    ch = math.cos(0.5 * phi)
+    sh = math.sin(0.5 * phi)
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    # q * (ch, sh e_ax)
+    if ax == 0:
+        q[0], q[1], q[2], q[3] = w * ch - x * sh, x * ch + w * sh, y * ch + z * sh, z * ch - y * sh
+    elif ax == 1:
+        q[0], q[1], q[2], q[3] = w * ch - y * sh, x * ch - z * sh, y * ch + w * sh, z * ch + x * sh
+    else:
+        q[0], q[1], q[2], q[3] = w * ch - z * sh, x * ch + y * sh, y * ch - x * sh, z * ch + w * sh
+
+
+@njit(inline="always")
+def _free_rotation(b, dt, bquat, bang, binert, q, Lb, inert):
+    """Rotate body b over dt by the symmetric 3-2-1-2-3 splitting."""
+    for d in range(4):
+        q[d] = bquat[b, d]
+    for d in range(3):
+        inert[d] = binert[b, d]
+    R = quat_to_matrix(q[0], q[1], q[2], q[3])
+    L0, L1, L2 = bang[b, 0], bang[b, 1], bang[b, 2]
+    Lb[0] = R[0] * L0 + R[3] * L1 + R[6] * L2
+    Lb[1] = R[1] * L0 + R[4] * L1 + R[7] * L2
+    Lb[2] = R[2] * L0 + R[5] * L1 + R[8] * L2
+    h = 0.5 * dt
+    _axis_rotation(2, h, q, Lb, inert)
+    _axis_rotation(1, h, q, Lb, inert)
+    _axis_rotation(0, dt, q, Lb, inert)
+    _axis_rotation(1, h, q, Lb, inert)
+    _axis_rotation(2, h, q, Lb, inert)
+    nq = 1.0 / math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+    for d in range(4):
+        bquat[b, d] = q[d] * nq
+
+
+@njit(cache=True, error_model="numpy", parallel=True, fastmath=True)
+def body_update(mode, dt, gravity, bfirst, bpos, bvel, bang, bquat, bmass, binert, bforce,
+                btorque, rel, pos, vel, omg, force, torque, pos_build, bmaxdisp):
+    """Sum member loads into each body and integrate, as particle_update does for spheres.
+
+    mode 0: loads only; 1: loads, then the final half kick of the step; 2: loads, final
+    half kick, then the next step's half kick, rotation and drift (fused); 3: the first half
+    kick, rotation and drift of a run from the stored loads (no summation).  Members get
+    the body's motion: x = X + R r, v = V + w x (R r), w.  bmaxdisp (nb,) gets each body's
+    largest member displacement^2 since the last list build.
+    """
+    nb = bpos.shape[0]
+    h = 0.5 * dt
+    for b in prange(nb):
+        q = np.empty(4)
+        Lb = np.empty(3)
+        inert = np.empty(3)
+        m = bmass[b]
+        if mode != 3:
+            fx = m * gravity[0]
+            fy = m * gravity[1]
+            fz = m * gravity[2]
+            tx = 0.0
+            ty = 0.0
+            tz = 0.0
+            X, Y, Z = bpos[b, 0], bpos[b, 1], bpos[b, 2]
+            for i in range(bfirst[b], bfirst[b + 1]):
+                gx, gy, gz = force[i, 0], force[i, 1], force[i, 2]
+                rx, ry, rz = pos[i, 0] - X, pos[i, 1] - Y, pos[i, 2] - Z
+                fx += gx
+                fy += gy
+                fz += gz
+                tx += torque[i, 0] + ry * gz - rz * gy
+                ty += torque[i, 1] + rz * gx - rx * gz
+                tz += torque[i, 2] + rx * gy - ry * gx
+            bforce[b, 0] = fx
+            bforce[b, 1] = fy
+            bforce[b, 2] = fz
+            btorque[b, 0] = tx
+            btorque[b, 1] = ty
+            btorque[b, 2] = tz
+        if mode == 0:
+            continue
+        fx, fy, fz = bforce[b, 0], bforce[b, 1], bforce[b, 2]
+        tx, ty, tz = btorque[b, 0], btorque[b, 1], btorque[b, 2]
+        im = h / m
+        nkick = 1 if mode == 1 or mode == 3 else 2
+        for _ in range(nkick):
+            bvel[b, 0] += fx * im
+            bvel[b, 1] += fy * im
+            bvel[b, 2] += fz * im
+            bang[b, 0] += tx * h
+            bang[b, 1] += ty * h
+            bang[b, 2] += tz * h
+        moved = mode >= 2
+        if moved:
+            _free_rotation(b, dt, bquat, bang, binert, q, Lb, inert)
+            bpos[b, 0] += dt * bvel[b, 0]
+            bpos[b, 1] += dt * bvel[b, 1]
+            bpos[b, 2] += dt * bvel[b, 2]
+        R = quat_to_matrix(bquat[b, 0], bquat[b, 1], bquat[b, 2], bquat[b, 3])
+        wx, wy, wz = _omega(R, bang[b, 0], bang[b, 1], bang[b, 2],
+                            binert[b, 0], binert[b, 1], binert[b, 2])
+        dmax2 = 0.0
+        for i in range(bfirst[b], bfirst[b + 1]):
+            a0, a1, a2 = rel[i, 0], rel[i, 1], rel[i, 2]
+            rx = R[0] * a0 + R[1] * a1 + R[2] * a2
+            ry = R[3] * a0 + R[4] * a1 + R[5] * a2
+            rz = R[6] * a0 + R[7] * a1 + R[8] * a2
+            if moved:
+                pos[i, 0] = bpos[b, 0] + rx
+                pos[i, 1] = bpos[b, 1] + ry
+                pos[i, 2] = bpos[b, 2] + rz
+                ex = pos[i, 0] - pos_build[i, 0]
+                ey = pos[i, 1] - pos_build[i, 1]
+                ez = pos[i, 2] - pos_build[i, 2]
+                d2 = ex * ex + ey * ey + ez * ez
+                if d2 > dmax2:
+                    dmax2 = d2
+            vel[i, 0] = bvel[b, 0] + wy * rz - wz * ry
+            vel[i, 1] = bvel[b, 1] + wz * rx - wx * rz
+            vel[i, 2] = bvel[b, 2] + wx * ry - wy * rx
+            omg[i, 0] = wx
+            omg[i, 1] = wy
+            omg[i, 2] = wz
+        if moved:
+            bmaxdisp[b] = dmax2
+
+
+@njit(cache=True, error_model="numpy")
+def place_members(bfirst, bpos, bvel, bang, bquat, binert, rel, pos, vel, omg):
+    """Set member positions and velocities from the body state (after a user edit)."""
+    for b in range(bpos.shape[0]):
+        R = quat_to_matrix(bquat[b, 0], bquat[b, 1], bquat[b, 2], bquat[b, 3])
+        wx, wy, wz = _omega(R, bang[b, 0], bang[b, 1], bang[b, 2],
+                            binert[b, 0], binert[b, 1], binert[b, 2])
+        for i in range(bfirst[b], bfirst[b + 1]):
+            a0, a1, a2 = rel[i, 0], rel[i, 1], rel[i, 2]
+            rx = R[0] * a0 + R[1] * a1 + R[2] * a2
+            ry = R[3] * a0 + R[4] * a1 + R[5] * a2
+            rz = R[6] * a0 + R[7] * a1 + R[8] * a2
+            pos[i, 0] = bpos[b, 0] + rx
+            pos[i, 1] = bpos[b, 1] + ry
+            pos[i, 2] = bpos[b, 2] + rz
+            vel[i, 0] = bvel[b, 0] + wy * rz - wz * ry
+            vel[i, 1] = bvel[b, 1] + wz * rx - wx * rz
+            vel[i, 2] = bvel[b, 2] + wx * ry - wy * rx
+            omg[i, 0] = wx
+            omg[i, 1] = wy
+            omg[i, 2] = wz
+
+
+@njit(cache=True, error_model="numpy")
+def body_kinetic_energy(bvel, bang, bquat, bmass, binert):
+    """(translational, rotational) kinetic energy of the bodies, J."""
+    et = 0.0
+    er = 0.0
+    for b in range(bvel.shape[0]):
+        et += 0.5 * bmass[b] * (bvel[b, 0] ** 2 + bvel[b, 1] ** 2 + bvel[b, 2] ** 2)
+        R = quat_to_matrix(bquat[b, 0], bquat[b, 1], bquat[b, 2], bquat[b, 3])
+        L0, L1, L2 = bang[b, 0], bang[b, 1], bang[b, 2]
+        b0 = R[0] * L0 + R[3] * L1 + R[6] * L2
+        b1 = R[1] * L0 + R[4] * L1 + R[7] * L2
+        b2 = R[2] * L0 + R[5] * L1 + R[8] * L2
+        er += 0.5 * (b0 * b0 / binert[b, 0] + b1 * b1 / binert[b, 1] + b2 * b2 / binert[b, 2])
+    return et, er

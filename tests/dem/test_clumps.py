@@ -1,0 +1,314 @@
+"""Multi-sphere seeds: templates, union mass properties, rigid-clump dynamics.
+
+Closed-form references: torque-free rigid body (Landau & Lifshitz, Mechanics, sections 36-37:
+angular momentum and kinetic energy conserved; rotation about the axis of the middle
+principal moment unstable, about the largest and smallest stable); a body on an incline
+holds while tan(theta) < mu and slides with a = g (sin theta - mu cos theta) above.
+"""
+import math
+
+import numpy as np
+import pytest
+
+import dem
+from dem.templates import SeedTemplate, union_mass_properties
+
+L, W, T = 9.32e-3, 5.00e-3, 4.57e-3        # Study A's seed axes (SPEC.md)
+
+
+def voxel_mass_properties(c, r, density, h):
+    """Independent estimate: mid-points of a voxel grid of pitch h inside the union."""
+    lo = (c - r[:, None]).min(0)
+    hi = (c + r[:, None]).max(0)
+    xs = [np.arange(lo[d] + h / 2, hi[d], h) for d in range(3)]
+    Y, Z = np.meshgrid(xs[1], xs[2], indexing="ij")
+    Y, Z = Y.ravel(), Z.ravel()
+    n = 0
+    s1 = np.zeros(3)
+    s2 = np.zeros((3, 3))
+    for x in xs[0]:
+        P = np.column_stack([np.full(Y.size, x), Y, Z])
+        q = P[(((P[:, None, :] - c[None]) ** 2).sum(2) <= r ** 2).any(1)]
+        n += q.shape[0]
+        s1 += q.sum(0)
+        s2 += q.T @ q
+    V = n * h ** 3
+    com = s1 * h ** 3 / V
+    sec = density * (s2 * h ** 3 - V * np.outer(com, com))
+    return V, density * V, com, np.trace(sec) * np.eye(3) - sec
+
+
+@pytest.mark.parametrize("template", [
+    SeedTemplate.ellipsoid(L, W, T, 5),
+    SeedTemplate([[0, 0, 0], [3e-3, 1e-3, 0], [5e-3, 1.5e-3, 1e-3]], [2e-3, 1.5e-3, 1e-3]),
+], ids=["ellipsoid-5", "explicit-3"])
+def test_union_mass_and_inertia_match_a_voxel_grid(template):
+    rho = 1063.0
+    m, com, inertia = template.mass_properties(rho)
+    c, r = template.sphere_centers, template.sphere_radii
+    Vv, mv, comv, Iv = voxel_mass_properties(c, r, rho, h=r.min() / 40)
+    assert m == pytest.approx(mv, rel=5e-3)
+    assert np.abs(com - comv).max() < 5e-3 * r.max()
+    assert np.abs(inertia - Iv).max() < 5e-3 * np.abs(Iv).max()
+    # the sum of the sphere masses counts the overlaps twice
+    assert m < rho * (4 / 3 * math.pi * r ** 3).sum() * 0.999
+    assert np.abs(com).max() < 1e-12       # the template's origin is the centre of mass
+
+
+def test_single_sphere_union_is_exact():
+    V, m, com, inertia = union_mass_properties([[1e-3, 0, 0]], [2e-3], 1000.0)
+    m_th = 1000.0 * 4 / 3 * math.pi * 8e-9
+    assert m == pytest.approx(m_th, rel=1e-12)
+    assert np.allclose(inertia, 0.4 * m_th * 4e-6 * np.eye(3), rtol=1e-12, atol=0)
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 5, 9])
+def test_ellipsoid_template_matches_volume_and_reports_fit(n):
+    t = SeedTemplate.ellipsoid(L, W, T, n)
+    v_ell = math.pi * L * W * T / 6
+    assert t.n_spheres == n
+    assert t.volume == pytest.approx(v_ell, rel=1e-3)
+    assert set(t.fit_error) == {"volume", "length", "width", "thickness"}
+    assert abs(t.fit_error["volume"]) < 1e-3
+    if n >= 2:
+        assert abs(t.fit_error["length"]) < 0.01
+        assert max(abs(t.fit_error["width"]), abs(t.fit_error["thickness"])) < 0.10
+    # the SPEC's volume formula of the axes (74.98 mm^3; the mean measured seed is 75.13)
+    assert t.seed_volume == pytest.approx(74.98e-9, rel=1e-3)
+    assert t.compensated_density(954.0) == pytest.approx(954.0 * t.seed_volume / t.volume)
+
+
+def _sim(gravity=(0.0, 0.0, 0.0), restitution=0.5, friction=0.5, rolling_friction=0.0,
+         shear_modulus=1.0e7):
+    sim = dem.Simulation(gravity=gravity)
+    m = sim.add_material("m", density=1000.0, shear_modulus=shear_modulus, poisson=0.3)
+    sim.set_interaction(m, m, restitution=restitution, friction=friction,
+                        rolling_friction=rolling_friction)
+    return sim, m
+
+
+def test_one_sphere_clump_moves_exactly_like_a_sphere():
+    r = 2e-3
+    out = []
+    for kind in ("sphere", "clump"):
+        sim, m = _sim(gravity=(0, 0, -9.81), friction=0.4, rolling_friction=0.05)
+        sim.add_wall(dem.Plane(point=(0, 0, 0), normal=(0, 0, 1)), m)
+        p, v, w = [[0, 0, r + 1e-4]], [[0.3, 0.1, -0.5]], [[5.0, -20.0, 3.0]]
+        if kind == "sphere":
+            sim.add_spheres(m, positions=p, radii=r, velocities=v, angular_velocities=w)
+        else:
+            sim.add_clumps(SeedTemplate([[0, 0, 0]], [r]), m, positions=p, velocities=v,
+                           angular_velocities=w)
+        sim.time_step = 2e-6
+        sim.run_steps(30000)
+        out.append((sim.positions[0], sim.velocities[0], sim.angular_velocities[0]))
+    for a, b in zip(*out):
+        assert np.allclose(a, b, rtol=1e-9, atol=1e-12)
+
+
+def _free_body(w, steps=100_000):
+    sim, m = _sim()
+    t = SeedTemplate.ellipsoid(L, W, T, 5)
+    sim.add_clumps(t, m, positions=[[0, 0, 0]], angular_velocities=[w],
+                   orientations=[[0.9, 0.1, 0.3, 0.2]])
+    sim.time_step = 2e-5
+    return sim
+
+
+def test_free_clump_keeps_angular_momentum_and_energy():
+    sim = _free_body([40.0, 25.0, -10.0])
+    L0 = sim.clump_angular_momenta[0].copy()
+    E0 = sim.kinetic_energy()
+    energies = []
+    for _ in range(20):
+        sim.run_steps(5000)
+        energies.append(sim.kinetic_energy())
+    assert np.abs(sim.clump_angular_momenta[0] - L0).max() < 1e-12 * np.linalg.norm(L0)
+    assert np.abs(np.array(energies) / E0 - 1).max() < 1e-5
+    assert np.allclose(sim.clump_positions[0], 0.0)
+
+
+def _body_omega(sim):
+    """Angular velocity in the principal frame, ordered by principal moment."""
+    from scipy.spatial.transform import Rotation
+    R = Rotation.from_quat(sim._bquat[0], scalar_first=True).as_matrix()
+    return R.T @ sim.clump_angular_velocities[0]
+
+
+@pytest.mark.parametrize("axis,flips", [(0, False), (1, True), (2, False)])
+def test_only_the_intermediate_axis_is_unstable(axis, flips):
+    """Spin about one principal axis, slightly perturbed: about the middle moment the spin
+    flips over (the tennis-racket theorem); about the smallest and largest it stays."""
+    sim, m = _sim()
+    t = SeedTemplate([[-3e-3, 0, 0], [0, 0, 0], [3e-3, 0, 0], [0, 3e-3, 0]],
+                     [2e-3, 2.5e-3, 2e-3, 2e-3])   # three distinct principal moments
+    sim.add_clumps(t, m, positions=[[0, 0, 0]])
+    I = sim.clump_principal_inertia[0]
+    assert I[0] < I[1] < I[2] and (I[1] - I[0]) > 0.1 * I[1] and (I[2] - I[1]) > 0.1 * I[1]
+    from scipy.spatial.transform import Rotation
+    R = Rotation.from_quat(sim._bquat[0], scalar_first=True).as_matrix()
+    wb = np.full(3, 1e-3 * 50.0)
+    wb[axis] = 50.0
+    sim.clump_angular_velocities = [R @ wb]
+    sim.time_step = 1e-5
+    signs = []
+    for _ in range(100):
+        sim.run_steps(1000)
+        signs.append(np.sign(_body_omega(sim)[axis]))
+    assert (min(signs) < 0) == flips
+
+
+def test_two_sphere_clump_dropped_flat_rebounds_with_input_restitution():
+    e, r, v = 0.5, 2e-3, 0.5
+    sim, m = _sim(restitution=e)
+    sim.add_wall(dem.Plane(point=(0, 0, 0), normal=(0, 0, 1)), m)
+    t = SeedTemplate([[-1.5e-3, 0, 0], [1.5e-3, 0, 0]], [r, r])
+    sim.add_clumps(t, m, positions=[[0, 0, r + 1e-5]], velocities=[[0, 0, -v]])
+    sim.time_step = 1e-7
+    for _ in range(400):
+        sim.run_steps(100)
+        if sim.clump_positions[0, 2] > r + 2e-5:
+            break
+    assert sim.clump_velocities[0, 2] / v == pytest.approx(e, rel=0.02)
+    assert np.abs(sim.clump_angular_velocities[0]).max() < 1e-6    # no spin from a flat drop
+    # a single sphere of half the clump's mass rebounds alike (each member carries half)
+
+
+def test_clump_dropped_on_its_tip_turns_the_right_way():
+    """A rod-like clump tilted 30 deg with its lower end (+x) down hits with that end; the
+    impulse at the end turns it so that the raised end (-x) falls: rotation about -y."""
+    r = 2e-3
+    sim, m = _sim(restitution=0.3)
+    sim.add_wall(dem.Plane(point=(0, 0, 0), normal=(0, 0, 1)), m)
+    t = SeedTemplate([[-3e-3, 0, 0], [0, 0, 0], [3e-3, 0, 0]], [r, r, r])
+    th = math.radians(30)
+    q = [math.cos(th / 2), 0.0, math.sin(th / 2), 0.0]      # +x end turned down (about +y)
+    z0 = 3e-3 * math.sin(th) + r + 1e-5
+    sim.add_clumps(t, m, positions=[[0, 0, z0]], orientations=[q], velocities=[[0, 0, -0.5]])
+    sim.time_step = 1e-7
+    assert sim.positions[2, 2] < sim.positions[0, 2]          # the +x member is the low one
+    sim.run_steps(3000)
+    w = sim.clump_angular_velocities[0]
+    assert w[1] < -1.0 and abs(w[0]) < 1e-6 * abs(w[1]) and abs(w[2]) < 1e-6 * abs(w[1])
+
+
+@pytest.mark.parametrize("theta_deg,moves", [(20.0, False), (35.0, True)])
+def test_seed_on_incline_holds_below_friction_angle_and_slides_above(theta_deg, moves):
+    """mu = 0.5 (friction angle 26.6 deg), rolling friction 0.05; the seed lies with its
+    length down the slope (the plane is z = 0, gravity tilted by theta).  Without rolling
+    friction a line of spheres, round in cross-section, rocks about its length forever."""
+    mu, mu_r, g = 0.5, 0.05, 9.81
+    th = math.radians(theta_deg)
+    grav = (g * math.sin(th), 0.0, -g * math.cos(th))      # downhill is +x
+    sim, m = _sim(gravity=grav, restitution=0.2, friction=mu, rolling_friction=mu_r)
+    sim.add_wall(dem.Plane(point=(0, 0, 0), normal=(0, 0, 1)), m)
+    t = SeedTemplate.ellipsoid(L, W, T, 5)
+    low = (t.sphere_radii - t.sphere_centers[:, 2]).max()
+    sim.add_clumps(t, m, positions=[[0, 0, low + 1e-6]])
+    sim.set_time_step(0.2)
+    # let it come to rest on the plane with gravity normal to it, then tilt
+    sim.gravity = np.array([0.0, 0.0, -g])
+    sim.run(0.15)
+    x0 = sim.clump_positions[0].copy()
+    sim.gravity = np.array(grav)
+    sim.run(0.05)
+    x1, v1 = sim.clump_positions[0].copy(), sim.clump_velocities[0, 0]
+    sim.run(0.1)
+    x2, v2 = sim.clump_positions[0], sim.clump_velocities[0, 0]
+    if moves:
+        a = (v2 - v1) / 0.1
+        assert a == pytest.approx(g * (math.sin(th) - mu * math.cos(th)), rel=0.05)
+    else:
+        assert abs(x2[0] - x0[0]) < 5e-6                    # < 5 um after 0.15 s
+    # a sphere with no rolling resistance rolls down the same 20 deg slope
+    if not moves:
+        sim2, m2 = _sim(gravity=grav, restitution=0.2, friction=mu, rolling_friction=mu_r)
+        sim2.add_wall(dem.Plane(point=(0, 0, 0), normal=(0, 0, 1)), m2)
+        sim2.add_spheres(m2, positions=[[0, 0, 2.4e-3]], radii=2.4e-3)
+        sim2.set_time_step(0.2)
+        sim2.run(0.15)
+        # rolling: 5/7 g (sin(theta) - mu_r cos(theta)) t^2 / 2 = 0.023 m
+        assert sim2.positions[0, 0] > 0.015
+
+
+@pytest.mark.parametrize("kwargs,match", [
+    (dict(length=-1e-3, width=1e-3, thickness=1e-3, n_spheres=5), "length"),
+    (dict(length=5e-3, width=6e-3, thickness=1e-3, n_spheres=5), "longest"),
+    (dict(length=5e-3, width=4e-3, thickness=3e-3, n_spheres=0), "n_spheres"),
+    (dict(length=5e-3, width=4e-3, thickness=3e-3, n_spheres=2.5), "n_spheres"),
+])
+def test_bad_template_input_is_named(kwargs, match):
+    with pytest.raises(dem.DemInputError, match=match):
+        SeedTemplate.ellipsoid(**kwargs)
+
+
+def test_bad_clump_and_distribution_input_is_named():
+    with pytest.raises(dem.DemInputError, match="connected"):
+        SeedTemplate([[0, 0, 0], [1e-2, 0, 0]], [1e-3, 1e-3])
+    with pytest.raises(dem.DemInputError, match="radii"):
+        SeedTemplate([[0, 0, 0]], [-1e-3])
+    with pytest.raises(dem.DemInputError, match="sd_volume"):
+        dem.factory.seed_scales(10, 75e-9, -1e-9, seed=1)
+    with pytest.raises(dem.DemInputError, match="truncat"):
+        dem.factory.seed_scales(10, 75e-9, 40e-9, seed=1, truncate=3.0)
+    sim, m = _sim()
+    t = SeedTemplate.ellipsoid(L, W, T, 2)
+    with pytest.raises(dem.DemInputError, match="scales"):
+        sim.add_clumps(t, m, positions=[[0, 0, 0]], scales=[-1.0])
+    with pytest.raises(dem.DemInputError, match="orientations"):
+        sim.add_clumps(t, m, positions=[[0, 0, 0]], orientations=[[0, 0, 0, 0]])
+    sim.add_clumps(t, m, positions=[[0, 0, 0]])
+    with pytest.raises(dem.DemInputError, match="clump_positions"):
+        p = sim.positions
+        p[0, 0] += 1e-3
+        sim.positions = p
+
+
+def test_seed_volumes_follow_the_truncated_normal():
+    s = dem.factory.seed_scales(20000, 75.13e-9, 9.56e-9, seed=3, truncate=3.0)
+    v = 75.13e-9 * s ** 3
+    from scipy.stats import truncnorm
+    assert v.mean() == pytest.approx(75.13e-9, rel=2e-3)
+    assert v.std() == pytest.approx(truncnorm.std(-3, 3, scale=9.56e-9), rel=2e-2)
+    assert v.min() >= 75.13e-9 - 3 * 9.56e-9 and v.max() <= 75.13e-9 + 3 * 9.56e-9
+    assert np.array_equal(s, dem.factory.seed_scales(20000, 75.13e-9, 9.56e-9, seed=3))
+
+
+def test_clumps_in_a_pile_rest_and_scale():
+    """Scaled, randomly oriented clumps poured into a box settle (kinetic-energy
+    criterion), members never pair with their own clump, masses scale as s^3."""
+    sim, m = _sim(gravity=(0, 0, -9.81), restitution=0.3, friction=0.5, rolling_friction=0.05)
+    t = SeedTemplate.ellipsoid(L, W, T, 5)
+    n = 30
+    S = dem.factory.seed_scales(n, 75.13e-9, 9.56e-9, seed=2)
+    P = dem.factory.random_in_box(n, S * t.bounding_radius, (-0.015, -0.015, 0.0),
+                                  (0.015, 0.015, 0.12), seed=2)
+    Q = dem.factory.random_orientations(n, seed=2)
+    sim.add_clumps(t, m, positions=P, orientations=Q, scales=S)
+    for p, nrm in (((0, 0, 0), (0, 0, 1)), ((-0.015, 0, 0), (1, 0, 0)), ((0.015, 0, 0), (-1, 0, 0)),
+                   ((0, -0.015, 0), (0, 1, 0)), ((0, 0.015, 0), (0, -1, 0))):
+        sim.add_wall(dem.Plane(point=p, normal=nrm), m)
+    m1 = t.mass_properties(1000.0)[0]
+    assert np.allclose(sim.clump_masses, m1 * S ** 3)
+    assert np.allclose(dem.factory.random_orientations(n, seed=2), sim.clump_orientations, atol=1e-12)
+    sim.set_time_step(0.25)
+    assert sim.run_until_settled(max_time=1.5)
+    assert sim.clump_positions[:, 2].max() < 0.04
+    body = sim.sphere_clumps
+    for i in range(sim.n_particles):
+        row = sim._nbr[sim._start[i]:sim._start[i + 1]]
+        assert not np.any(body[row] == body[i])
+
+
+def test_snapshot_keeps_the_clumps(tmp_path):
+    from dem.io import read_snapshot
+    sim, m = _sim()
+    t = SeedTemplate.ellipsoid(L, W, T, 3)
+    q = dem.factory.random_orientations(2, seed=5)
+    sim.add_clumps(t, m, positions=[[0, 0, 0], [0.02, 0, 0]], orientations=q)
+    sim.add_spheres(m, positions=[[0, 0.02, 0]], radii=1e-3)
+    sim.save_snapshot(tmp_path / "s.h5")
+    snap = read_snapshot(tmp_path / "s.h5")
+    assert np.array_equal(snap["clump"], [0, 0, 0, 1, 1, 1, -1])
+    assert np.allclose(snap["orientations"][3], q[1]) and np.allclose(snap["orientations"][6], [1, 0, 0, 0])
+    assert np.allclose(snap["clumps"]["positions"], [[0, 0, 0], [0.02, 0, 0]])
