@@ -39,6 +39,7 @@ _WSTATE_WIDTH = 24
 class RunStats:
     steps: int = 0
     rebuilds: int = 0
+    bonds_broken: int = 0
     wall_seconds: float = 0.0
 
 
@@ -96,7 +97,14 @@ class Simulation:
         self._wbuild = np.zeros((0, 4))
         self._wforce = np.zeros((0, 3))
         self._wtorque = np.zeros((0, 3))
-        self._stats = np.zeros(3)
+        self._stats = np.zeros(4)
+        # parallel bonds (see dem/kernels/bonds.py)
+        self._bd_i = np.zeros(0, np.int64)
+        self._bd_j = np.zeros(0, np.int64)
+        self._bd_par = np.zeros((0, 5))
+        self._bd_state = np.zeros((0, 8))
+        self._bd_flag = np.zeros(0, np.int64)
+        self._bd_time = np.zeros(0)
         # clumps (see dem/kernels/bodies.py): per sphere its body (-1 free) and its centre
         # in the body frame; per body the rigid-body state
         self._body = np.zeros(0, np.int64)
@@ -487,13 +495,15 @@ class Simulation:
             self._whist,
             whroll, self._wforce, self._wtorque, nthreads, need_hroll, self._stats,
             self._body, self._bfirst, self._bpos, self._bvel, self._bang, self._bquat,
-            self._bmass, self._binert, self._bforce, self._btorque, self._rel)
+            self._bmass, self._binert, self._bforce, self._btorque, self._rel,
+            self._bd_i, self._bd_j, self._bd_par, self._bd_state, self._bd_flag, self._bd_time)
         self.time, self._start, self._nbr, self._hist, hroll, self._wstart, self._welem = out
         if need_hroll:
             self._hroll = hroll
         self._forces_valid = True
         self.stats.steps += int(nsteps)
         self.stats.rebuilds += int(self._stats[2])
+        self.stats.bonds_broken += int(self._stats[3])
         self.stats.wall_seconds += _time.perf_counter() - t0
         if not np.all(np.isfinite(self._pos)):
             bad = int(np.flatnonzero(~np.isfinite(self._pos).all(axis=1))[0])
@@ -623,6 +633,90 @@ class Simulation:
     @property
     def radii(self) -> np.ndarray:
         return self._rad.copy()
+
+    # ------------------------------------------------------------------ bonds
+    def add_bond(self, i, j, normal_stiffness: float, shear_stiffness: float,
+                 normal_strength: float, shear_strength: float, radius: float):
+        """Bond spheres i and j (indices, or equal-length index arrays) by parallel bonds:
+        stiffnesses per unit area S_n, S_t (N/m^3), critical normal and shear stresses
+        sigma_c, tau_c (Pa), bonded-disk radius R_B (m).  The bond is stress-free in the
+        present configuration.  Returns the indices of the new bonds."""
+        I = np.atleast_1d(np.asarray(i)).astype(np.int64).reshape(-1)
+        J = np.atleast_1d(np.asarray(j)).astype(np.int64).reshape(-1)
+        if I.shape != J.shape:
+            raise DemInputError(f"add_bond: i and j must have the same length, got {I.size} and {J.size}")
+        n = self.n_particles
+        bad = (I < 0) | (I >= n) | (J < 0) | (J >= n) | (I == J)
+        if bad.any():
+            k = int(np.flatnonzero(bad)[0])
+            raise DemInputError(f"add_bond: sphere indices must be two different spheres in "
+                                f"0..{n - 1}; got ({int(I[k])}, {int(J[k])})")
+        same = (self._body[I] >= 0) & (self._body[I] == self._body[J])
+        if same.any():
+            raise DemInputError("add_bond: the spheres of one clump are already rigidly joined")
+        par = _bond_parameters(normal_stiffness, shear_stiffness, normal_strength,
+                               shear_strength, radius)
+        first = self.n_bonds_total
+        cat = np.concatenate
+        self._bd_i = cat([self._bd_i, I])
+        self._bd_j = cat([self._bd_j, J])
+        self._bd_par = cat([self._bd_par, np.tile(par, (I.size, 1))])
+        self._bd_state = cat([self._bd_state, np.zeros((I.size, 8))])
+        self._bd_flag = cat([self._bd_flag, np.zeros(I.size, np.int64)])
+        self._bd_time = cat([self._bd_time, np.full(I.size, np.inf)])
+        self._forces_valid = False
+        return np.arange(first, first + I.size)
+
+    def bond_elements_within(self, distance: float, normal_stiffness: float,
+                             shear_stiffness: float, normal_strength: float,
+                             shear_strength: float, radius: float, spheres=None):
+        """Bond every pair of spheres (among `spheres`, default all) whose centres are
+        closer than `distance` (m) and that are not bonded yet; the other arguments as
+        :meth:`add_bond`.  Returns the number of bonds formed."""
+        from scipy.spatial import cKDTree
+
+        if not (isinstance(distance, (int, float, np.floating)) and distance > 0):
+            raise DemInputError(f"bond formation distance = {distance!r} must be > 0 (m)")
+        _bond_parameters(normal_stiffness, shear_stiffness, normal_strength, shear_strength,
+                         radius)
+        idx = np.arange(self.n_particles) if spheres is None else np.asarray(spheres, np.int64)
+        pairs = cKDTree(self._pos[idx]).query_pairs(float(distance), output_type="ndarray")
+        if pairs.size == 0:
+            return 0
+        I, J = idx[pairs[:, 0]], idx[pairs[:, 1]]
+        I, J = np.minimum(I, J), np.maximum(I, J)
+        keep = ~((self._body[I] >= 0) & (self._body[I] == self._body[J]))
+        if self._bd_i.size:
+            have = set(zip(np.minimum(self._bd_i, self._bd_j).tolist(),
+                           np.maximum(self._bd_i, self._bd_j).tolist()))
+            keep &= np.array([(a, b) not in have for a, b in zip(I.tolist(), J.tolist())])
+        I, J = I[keep], J[keep]
+        order = np.lexsort((J, I))
+        if I.size:
+            self.add_bond(I[order], J[order], normal_stiffness, shear_stiffness,
+                          normal_strength, shear_strength, radius)
+        return int(I.size)
+
+    @property
+    def n_bonds(self) -> int:
+        """Intact bonds now."""
+        return int((self._bd_flag == 0).sum())
+
+    @property
+    def n_bonds_total(self) -> int:
+        """Bonds ever formed (intact and broken)."""
+        return int(self._bd_i.size)
+
+    @property
+    def bonds(self) -> dict:
+        """All bonds as arrays: i, j, intact (bool), state (0 intact, 1 broken in tension,
+        2 in shear), broken_at (s, inf if intact), normal_force (N, + tension), shear_force
+        (nb, 3) N, twisting_moment (N m), bending_moment (nb, 3) N m (loads on sphere i)."""
+        st = self._bd_state
+        return {"i": self._bd_i.copy(), "j": self._bd_j.copy(), "intact": self._bd_flag == 0,
+                "state": self._bd_flag.copy(), "broken_at": self._bd_time.copy(),
+                "normal_force": st[:, 0].copy(), "shear_force": st[:, 1:4].copy(),
+                "twisting_moment": st[:, 4].copy(), "bending_moment": st[:, 5:8].copy()}
 
     # ------------------------------------------------------------------ clumps
     @property
@@ -798,7 +892,20 @@ class Simulation:
         return float(_energy.hertz_elastic_energy(
             self._pos, self._rad, self._mat, self._start, self._nbr, self._hist, self._table,
             self._etype, self._eparam, self._ewall, self._wstate, self._wmat, self._wstart,
-            self._welem, self._wslot, self._whist))
+            self._welem, self._wslot, self._whist)) + self.bond_energy()
+
+    def bond_energy(self) -> float:
+        """Elastic energy stored in the intact bonds, J: F_n^2/(2 S_n A) + |F_t|^2/(2 S_t A)
+        + M_n^2/(2 S_t J) + |M_t|^2/(S_n J)."""
+        ok = self._bd_flag == 0
+        if not ok.any():
+            return 0.0
+        p, st = self._bd_par[ok], self._bd_state[ok]
+        A = math.pi * p[:, 4] ** 2
+        J = 0.5 * math.pi * p[:, 4] ** 4
+        e = (st[:, 0] ** 2 / (2 * p[:, 0] * A) + (st[:, 1:4] ** 2).sum(1) / (2 * p[:, 1] * A)
+             + st[:, 4] ** 2 / (2 * p[:, 1] * J) + (st[:, 5:8] ** 2).sum(1) / (p[:, 0] * J))
+        return float(e.sum())
 
     def total_energy(self) -> float:
         return self.kinetic_energy() + self.potential_energy() + self.elastic_energy()
@@ -824,7 +931,9 @@ class Simulation:
             "rebuilt when displacements could close the skin; contact history carried over",
             f"4. pair contacts: {m}",
             "5. per particle: gravity, wall contacts (same laws), half kick; wall loads recorded",
-            "6. clumps: member loads summed into each body (force, torque about the centre of "
+            "6. bonds (after the pair contacts, before step 5): parallel-bond loads "
+            "accumulated incrementally, broken by the tensile or shear stress criterion",
+            "7. clumps: member loads summed into each body (force, torque about the centre of "
             "mass), half kick of momentum and angular momentum, free rotation split about the "
             "principal axes, drift; members moved with their body",
         ]
@@ -835,3 +944,20 @@ class Simulation:
                  f"{self.n_clumps} clumps, {len(self.walls)} walls, dt = {dt})"]
         lines += ["  " + s for s in self.pipeline()]
         return "\n".join(lines)
+
+
+def _bond_parameters(normal_stiffness, shear_stiffness, normal_strength, shear_strength,
+                     radius) -> np.ndarray:
+    vals = {"normal_stiffness": (normal_stiffness, "N/m^3"), "shear_stiffness": (shear_stiffness, "N/m^3"),
+            "normal_strength": (normal_strength, "Pa"), "shear_strength": (shear_strength, "Pa"),
+            "radius": (radius, "m")}
+    out = []
+    for name, (v, unit) in vals.items():
+        try:
+            x = float(v)
+        except (TypeError, ValueError):
+            raise DemInputError(f"bond {name} = {v!r} must be a number ({unit})") from None
+        if not (math.isfinite(x) and x > 0):
+            raise DemInputError(f"bond {name} = {v!r} must be finite and > 0 ({unit})")
+        out.append(x)
+    return np.array(out)

@@ -25,6 +25,7 @@ from dem.contact.normal import hertz as normal_law  # slot: normal
 from dem.contact.tangential import history as tangential_law  # slot: tangential
 from dem.contact.rolling import cdt as rolling_law  # slot: rolling
 from dem.kernels.bodies import body_update
+from dem.kernels.bonds import bond_forces
 from dem.kernels.neighbours import balanced_chunks, build_pair_list, build_wall_list, carry_history
 from dem.kernels.walls import closest_point, to_wall_frame
 
@@ -478,12 +479,14 @@ def advance(nsteps, t, dt, forces_valid, gravity, skin, pos, vel, omg, rad, mass
             mat, force, torque, table, start, nbr, hist, hroll, pos_build, etype, eparam,
             ewall, wstate, wmat, wvel_t, wvel_v, wnseg, wremove, waxis, womega, wextent,
             wbuild, wstart, welem, wslot, wnslot, whist, whroll, wforce, wtorque, nthreads, need_hroll,
-            stats, body, bfirst, bpos, bvel, bang, bquat, bmass, binert, bforce, btorque, rel):
+            stats, body, bfirst, bpos, bvel, bang, bquat, bmass, binert, bforce, btorque, rel,
+            bd_i, bd_j, bd_par, bd_state, bd_flag, bd_time):
     """Advance nsteps steps of dt seconds from time t; returns the (possibly rebuilt) lists.
 
     stats (out, float64): [0] pair contacts, [1] wall contacts at the last step,
     [2] list rebuilds during the call.  body ... rel: the clumps (see kernels/bodies.py);
-    body (N,) is the clump of each sphere, -1 for a free sphere.
+    body (N,) is the clump of each sphere, -1 for a free sphere.  bd_*: the parallel bonds
+    (see kernels/bonds.py); stats[3] gets the number of bonds broken during the call.
     """
     n = pos.shape[0]
     nw = wstate.shape[0]
@@ -507,7 +510,9 @@ def advance(nsteps, t, dt, forces_valid, gravity, skin, pos, vel, omg, rad, mass
     crow = np.empty(nbr.shape[0], np.int64)
     cgeo = np.empty((nbr.shape[0], 4))
     rebuilds = 0
+    nbroken = 0
     has_hroll = need_hroll
+    nbond = bd_i.shape[0]
 
     for step in range(-1 if not forces_valid else 0, nsteps):
         if step >= 0:
@@ -550,6 +555,9 @@ def advance(nsteps, t, dt, forces_valid, gravity, skin, pos, vel, omg, rad, mass
         dt_hist = 0.0 if step < 0 else dt
         pair_forces(pos, vel, omg, rad, mass, mat, start, nbr, hist, hroll, chunks, table,
                     dt_hist, ftbuf, counts, cidx, crow, cgeo)
+        if nbond > 0:
+            nbroken += bond_forces(pos, vel, omg, rad, bd_i, bd_j, bd_par, bd_state, bd_flag,
+                                   bd_time, dt_hist, t, ftbuf[0])
         wfb[:, :, :] = 0.0
         wtb[:, :, :] = 0.0
         mode = 0 if step < 0 else (1 if step == nsteps - 1 else 2)
@@ -572,4 +580,5 @@ def advance(nsteps, t, dt, forces_valid, gravity, skin, pos, vel, omg, rad, mass
     stats[0] = counts[:, 0].sum()
     stats[1] = counts[:, 1].sum()
     stats[2] = rebuilds
+    stats[3] = nbroken
     return t, start, nbr, hist, hroll, wstart, welem
