@@ -33,6 +33,10 @@ from dem.walls import Geometry, Wall
 MAX_RAYLEIGH_FRACTION = 1.0
 _KW = _cl.MAX_WALL_CONTACTS
 _WSTATE_WIDTH = 24
+# bonds: parameter columns of the kernel (dem/kernels/bonds.py); the largest step allowed
+# is the estimated critical step of the bond springs (see Simulation.bond_critical_time_step)
+_BOND_NPAR = 11
+BOND_STEP_FRACTION = 0.5     # set_time_step's default share of the bond critical step
 
 
 @dataclass
@@ -101,7 +105,7 @@ class Simulation:
         # parallel bonds (see dem/kernels/bonds.py)
         self._bd_i = np.zeros(0, np.int64)
         self._bd_j = np.zeros(0, np.int64)
-        self._bd_par = np.zeros((0, 5))
+        self._bd_par = np.zeros((0, _BOND_NPAR))
         self._bd_state = np.zeros((0, 8))
         self._bd_flag = np.zeros(0, np.int64)
         self._bd_time = np.zeros(0)
@@ -403,13 +407,21 @@ class Simulation:
                 best = min(best, float(rayleigh_time(self._rad[sel].min(), m)))
         return best
 
-    def set_time_step(self, fraction: float = 0.2) -> float:
-        """Set the step to `fraction` of the Rayleigh time (0 < fraction <= 1); returns it (s)."""
+    def set_time_step(self, fraction: float = 0.2, bond_fraction: float = BOND_STEP_FRACTION) -> float:
+        """Set the step to `fraction` of the Rayleigh time (0 < fraction <= 1) and, where
+        there are intact bonds, at most `bond_fraction` (0 < bond_fraction <= 1) of the bond
+        critical step (:meth:`bond_critical_time_step`); returns it (s)."""
         f = float(fraction)
         if not (0 < f <= MAX_RAYLEIGH_FRACTION):
             raise DemInputError(f"time step fraction {fraction!r} of the Rayleigh time must be in "
                                 f"(0, {MAX_RAYLEIGH_FRACTION:g}]")
-        self._dt = f * self.rayleigh_time()
+        fb = float(bond_fraction)
+        if not (0 < fb <= 1):
+            raise DemInputError(f"bond_fraction {bond_fraction!r} of the bond critical step must be "
+                                f"in (0, 1]")
+        dt = f * self.rayleigh_time()
+        tb = self.bond_critical_time_step()
+        self._dt = min(dt, fb * tb)
         return self._dt
 
     @property
@@ -432,6 +444,12 @@ class Simulation:
                 f"time step {self._dt:.3g} s is above the stability limit: the Rayleigh time of the "
                 f"smallest element is {tr:.3g} s (use set_time_step(fraction=0.2) or a step "
                 f"<= {MAX_RAYLEIGH_FRACTION * tr:.3g} s)")
+        tb = self.bond_critical_time_step()
+        if self._dt > tb:
+            raise DemInputError(
+                f"time step {self._dt:.3g} s is above the critical step of the bonds, {tb:.3g} s "
+                f"(2 / omega_max of the bond springs; use set_time_step(), which takes at most "
+                f"{BOND_STEP_FRACTION:g} of it, or a step <= {tb:.3g} s)")
 
     # ------------------------------------------------------------------ running
     def _prepare(self):
@@ -636,11 +654,17 @@ class Simulation:
 
     # ------------------------------------------------------------------ bonds
     def add_bond(self, i, j, normal_stiffness: float, shear_stiffness: float,
-                 normal_strength: float, shear_strength: float, radius: float):
-        """Bond spheres i and j (indices, or equal-length index arrays) by parallel bonds:
-        stiffnesses per unit area S_n, S_t (N/m^3), critical normal and shear stresses
-        sigma_c, tau_c (Pa), bonded-disk radius R_B (m).  The bond is stress-free in the
-        present configuration.  Returns the indices of the new bonds."""
+                 normal_strength: float, shear_strength: float, radius: float,
+                 damping: float = 0.0):
+        """Bond spheres i and j (indices, or equal-length index arrays) by parallel bonds
+        (law and breakage: :mod:`dem.kernels.bonds`).
+
+        normal_stiffness S_n, shear_stiffness S_t: stiffness per unit area, N/m^3, > 0;
+        normal_strength sigma_c, shear_strength tau_c: critical tensile and shear stress,
+        Pa, > 0; radius: bonded-disk radius R_B, m, > 0 (A = pi R_B^2, J = pi R_B^4 / 2);
+        damping: viscous damping ratio zeta in [0, 1] of the bond springs (default 0: the
+        law of SPEC, elastic).  The bond is stress-free in the present configuration.
+        Returns the indices of the new bonds."""
         I = np.atleast_1d(np.asarray(i)).astype(np.int64).reshape(-1)
         J = np.atleast_1d(np.asarray(j)).astype(np.int64).reshape(-1)
         if I.shape != J.shape:
@@ -655,46 +679,80 @@ class Simulation:
         if same.any():
             raise DemInputError("add_bond: the spheres of one clump are already rigidly joined")
         par = _bond_parameters(normal_stiffness, shear_stiffness, normal_strength,
-                               shear_strength, radius)
+                               shear_strength, radius, damping)
+        rows = np.tile(par, (I.size, 1))
+        rows[:, 5] = 0.0
+        if par[5] > 0:
+            rows[:, 5:9] = self._bond_dashpots(I, J, par)
         first = self.n_bonds_total
         cat = np.concatenate
         self._bd_i = cat([self._bd_i, I])
         self._bd_j = cat([self._bd_j, J])
-        self._bd_par = cat([self._bd_par, np.tile(par, (I.size, 1))])
+        self._bd_par = cat([self._bd_par, rows])
         self._bd_state = cat([self._bd_state, np.zeros((I.size, 8))])
         self._bd_flag = cat([self._bd_flag, np.zeros(I.size, np.int64)])
         self._bd_time = cat([self._bd_time, np.full(I.size, np.inf)])
         self._forces_valid = False
         return np.arange(first, first + I.size)
 
+    def _bond_dashpots(self, I, J, par):
+        """Dashpot coefficients (n, 4) c_n, c_t (N s/m), c_twist, c_bend (N m s) of bonds
+        between I and J at damping ratio par[5]: c = 2 zeta sqrt(k mu), mu the two-body
+        effective mass (normal), mass at the bond point with the spheres' rotation
+        (shear: 1/mu = sum 1/m + a^2/I), or moment of inertia (twist, bending)."""
+        zeta = par[5]
+        A = math.pi * par[4] ** 2
+        Jp = 0.5 * math.pi * par[4] ** 4
+        mi, mj = self._mass[I], self._mass[J]
+        ii, ij = self._inertia[I], self._inertia[J]
+        d = np.linalg.norm(self._pos[J] - self._pos[I], axis=1)
+        ri, rj = self._rad[I], self._rad[J]
+        ai = d * ri / (ri + rj)
+        aj = d - ai
+        mu_n = 1.0 / (1.0 / mi + 1.0 / mj)
+        mu_t = 1.0 / (1.0 / mi + 1.0 / mj + ai ** 2 / ii + aj ** 2 / ij)
+        mu_r = 1.0 / (1.0 / ii + 1.0 / ij)
+        return 2.0 * zeta * np.column_stack([np.sqrt(par[0] * A * mu_n), np.sqrt(par[1] * A * mu_t),
+                                             np.sqrt(par[1] * Jp * mu_r),
+                                             np.sqrt(0.5 * par[0] * Jp * mu_r)])
+
     def bond_elements_within(self, distance: float, normal_stiffness: float,
                              shear_stiffness: float, normal_strength: float,
-                             shear_strength: float, radius: float, spheres=None):
+                             shear_strength: float, radius: float, spheres=None,
+                             damping: float = 0.0):
         """Bond every pair of spheres (among `spheres`, default all) whose centres are
         closer than `distance` (m) and that are not bonded yet; the other arguments as
         :meth:`add_bond`.  Returns the number of bonds formed."""
         from scipy.spatial import cKDTree
 
-        if not (isinstance(distance, (int, float, np.floating)) and distance > 0):
-            raise DemInputError(f"bond formation distance = {distance!r} must be > 0 (m)")
+        try:
+            dist = float(distance)
+        except (TypeError, ValueError):
+            dist = math.nan
+        if not (math.isfinite(dist) and dist > 0):
+            raise DemInputError(f"bond formation distance = {distance!r} must be finite and > 0 (m)")
         _bond_parameters(normal_stiffness, shear_stiffness, normal_strength, shear_strength,
-                         radius)
-        idx = np.arange(self.n_particles) if spheres is None else np.asarray(spheres, np.int64)
-        pairs = cKDTree(self._pos[idx]).query_pairs(float(distance), output_type="ndarray")
+                         radius, damping)
+        idx = np.arange(self.n_particles) if spheres is None else np.asarray(spheres, np.int64).reshape(-1)
+        if idx.size and (idx.min() < 0 or idx.max() >= self.n_particles):
+            raise DemInputError(f"bond_elements_within: spheres must be indices in 0..{self.n_particles - 1}")
+        if idx.size < 2:
+            return 0
+        pairs = cKDTree(self._pos[idx]).query_pairs(dist, output_type="ndarray")
         if pairs.size == 0:
             return 0
         I, J = idx[pairs[:, 0]], idx[pairs[:, 1]]
         I, J = np.minimum(I, J), np.maximum(I, J)
         keep = ~((self._body[I] >= 0) & (self._body[I] == self._body[J]))
         if self._bd_i.size:
-            have = set(zip(np.minimum(self._bd_i, self._bd_j).tolist(),
-                           np.maximum(self._bd_i, self._bd_j).tolist()))
-            keep &= np.array([(a, b) not in have for a, b in zip(I.tolist(), J.tolist())])
+            n = self.n_particles
+            have = np.minimum(self._bd_i, self._bd_j) * n + np.maximum(self._bd_i, self._bd_j)
+            keep &= ~np.isin(I * n + J, have)
         I, J = I[keep], J[keep]
         order = np.lexsort((J, I))
         if I.size:
             self.add_bond(I[order], J[order], normal_stiffness, shear_stiffness,
-                          normal_strength, shear_strength, radius)
+                          normal_strength, shear_strength, radius, damping)
         return int(I.size)
 
     @property
@@ -711,12 +769,53 @@ class Simulation:
     def bonds(self) -> dict:
         """All bonds as arrays: i, j, intact (bool), state (0 intact, 1 broken in tension,
         2 in shear), broken_at (s, inf if intact), normal_force (N, + tension), shear_force
-        (nb, 3) N, twisting_moment (N m), bending_moment (nb, 3) N m (loads on sphere i)."""
+        (nb, 3) N, twisting_moment (N m), bending_moment (nb, 3) N m (loads on sphere i),
+        and the parameters normal_stiffness, shear_stiffness (N/m^3), normal_strength,
+        shear_strength (Pa), radius (m)."""
         st = self._bd_state
+        p = self._bd_par
         return {"i": self._bd_i.copy(), "j": self._bd_j.copy(), "intact": self._bd_flag == 0,
                 "state": self._bd_flag.copy(), "broken_at": self._bd_time.copy(),
                 "normal_force": st[:, 0].copy(), "shear_force": st[:, 1:4].copy(),
-                "twisting_moment": st[:, 4].copy(), "bending_moment": st[:, 5:8].copy()}
+                "twisting_moment": st[:, 4].copy(), "bending_moment": st[:, 5:8].copy(),
+                "normal_stiffness": p[:, 0].copy(), "shear_stiffness": p[:, 1].copy(),
+                "normal_strength": p[:, 2].copy(), "shear_strength": p[:, 3].copy(),
+                "radius": p[:, 4].copy()}
+
+    def bond_critical_time_step(self) -> float:
+        """Estimated critical (stability) step of the intact bonds' springs, s; inf if none.
+
+        Leapfrog integration of a spring network is stable for dt < 2 / omega_max;
+        omega_max is estimated from every sphere's 6 x 6 mass-normalised stiffness block
+        (normal, shear, twisting and bending springs of its bonds, k_n = S_n A, k_t = S_t A,
+        k_twist = S_t J, k_bend = S_n J/2; see :func:`dem.bonded.critical_time_step`, exact
+        for a bonded pair, a chain and a face-centred cubic lattice, and within 10-30 % of
+        the measured limit for bonded seeds; bond damping shortens it by the factor
+        sqrt(1 + zeta^2) - zeta).  The Hertz contacts beside the bonds are bounded by the
+        Rayleigh time, not here: at large overlaps they can be stiffer than the Rayleigh
+        time allows for (see dem.labtests.compression, which checks them as it runs)."""
+        from dem.bonded import critical_time_step
+
+        ok = self._bd_flag == 0
+        nb = int(ok.sum())
+        if nb == 0:
+            return math.inf
+        key = (self.n_bonds_total, nb, self.n_particles)
+        cache = getattr(self, "_bond_dt_cache", None)
+        if cache is not None and cache[0] == key:
+            return cache[1]
+        p = self._bd_par[ok]
+        I, J = self._bd_i[ok], self._bd_j[ok]
+        A = math.pi * p[:, 4] ** 2
+        Jp = 0.5 * math.pi * p[:, 4] ** 4
+        # damping ratio of the dashpots (column 5: c_n = 2 zeta sqrt(k_n m*))
+        m_eff = self._mass[I] * self._mass[J] / (self._mass[I] + self._mass[J])
+        zeta = float((p[:, 5] / (2.0 * np.sqrt(p[:, 0] * A * m_eff))).max())
+        dt = critical_time_step(self._mass, self._inertia, self._pos, self._rad, I, J,
+                                p[:, 0] * A, p[:, 1] * A, p[:, 1] * Jp, 0.5 * p[:, 0] * Jp,
+                                damping=zeta)
+        self._bond_dt_cache = (key, dt)
+        return dt
 
     # ------------------------------------------------------------------ clumps
     @property
@@ -896,7 +995,7 @@ class Simulation:
 
     def bond_energy(self) -> float:
         """Elastic energy stored in the intact bonds, J: F_n^2/(2 S_n A) + |F_t|^2/(2 S_t A)
-        + M_n^2/(2 S_t J) + |M_t|^2/(S_n J)."""
+        + M_n^2/(2 S_t J) + |M_t|^2/(S_n J) (the bending spring is S_n J/2)."""
         ok = self._bd_flag == 0
         if not ok.any():
             return 0.0
@@ -947,7 +1046,10 @@ class Simulation:
 
 
 def _bond_parameters(normal_stiffness, shear_stiffness, normal_strength, shear_strength,
-                     radius) -> np.ndarray:
+                     radius, damping=0.0) -> np.ndarray:
+    """The kernel's parameter row (11,): S_n, S_t, sigma_c, tau_c, R_B, zeta, 0, 0, 0, 1/A,
+    R_B/J (the dashpot coefficients of columns 5-8 are filled per bond by add_bond; see
+    dem/kernels/bonds.py)."""
     vals = {"normal_stiffness": (normal_stiffness, "N/m^3"), "shear_stiffness": (shear_stiffness, "N/m^3"),
             "normal_strength": (normal_strength, "Pa"), "shear_strength": (shear_strength, "Pa"),
             "radius": (radius, "m")}
@@ -955,9 +1057,20 @@ def _bond_parameters(normal_stiffness, shear_stiffness, normal_strength, shear_s
     for name, (v, unit) in vals.items():
         try:
             x = float(v)
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):
             raise DemInputError(f"bond {name} = {v!r} must be a number ({unit})") from None
         if not (math.isfinite(x) and x > 0):
             raise DemInputError(f"bond {name} = {v!r} must be finite and > 0 ({unit})")
         out.append(x)
-    return np.array(out)
+    try:
+        z = float(damping)
+    except (TypeError, ValueError, OverflowError):
+        raise DemInputError(f"bond damping = {damping!r} must be a number (damping ratio, -)") from None
+    if not (math.isfinite(z) and 0.0 <= z <= 1.0):
+        raise DemInputError(f"bond damping = {damping!r} must be a damping ratio in [0, 1]")
+    row = np.zeros(_BOND_NPAR)
+    row[:5] = out
+    row[5] = z
+    row[9] = 1.0 / (math.pi * out[4] ** 2)
+    row[10] = out[4] / (0.5 * math.pi * out[4] ** 4)
+    return row

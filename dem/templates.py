@@ -269,12 +269,32 @@ def _fit_layout(ax, centers, base, v_ell):
         new = stretch
         if abs(centers[k, 0]) > 1e-12 * ax[0]:
             new = max((ax[0] - r[k]) / abs(centers[k, 0]), 0.05)
+        # the spheres must stay one body: shorten the layout until each overlaps the next
+        while not _connected(*build(new, s)) and new > 0.05:
+            new *= 0.98
         done = abs(new - stretch) < 1e-6
         stretch = new
         if done:
             break
     s = brentq(lambda q: vol(stretch, q, fine=True) - v_ell, 0.2, 5.0, xtol=1e-9)
+    while not _connected(*build(stretch, s)) and stretch > 0.05:
+        stretch *= 0.98
+        s = brentq(lambda q: vol(stretch, q, fine=True) - v_ell, 0.2, 5.0, xtol=1e-9)
     return build(stretch, s)
+
+
+def _connected(c, r, overlap=0.05):
+    """True if the spheres form one body, each pair link overlapping by >= overlap * r_min."""
+    d = np.linalg.norm(c[:, None] - c[None], axis=2)
+    link = d <= (r[:, None] + r[None]) - overlap * np.minimum(r[:, None], r[None])
+    seen, todo = {0}, [0]
+    while todo:
+        k = todo.pop()
+        for j in np.flatnonzero(link[k]):
+            if int(j) not in seen:
+                seen.add(int(j))
+                todo.append(int(j))
+    return len(seen) == len(r)
 
 
 def _kmeans_centres(ax, n):

@@ -17,7 +17,6 @@ rounding and its kinetic energy within a bounded O(dt^2) oscillation over long r
 """
 import math
 
-import numpy as np
 from numba import njit, prange
 
 
@@ -41,51 +40,47 @@ def _omega(R, L0, L1, L2, I0, I1, I2):
 
 
 @njit(inline="always")
-def _axis_rotation(ax, tau, q, Lb, inert):
-    """Free rotation about body axis `ax` for time tau: the body turns by phi = tau Lb/I
-    about that axis (q <- q (cos phi/2, sin phi/2 e_ax)); the body-frame momentum turns by
-    -phi.  q (4,) and Lb (3,) are updated in place."""
-    phi = tau * Lb[ax] / inert[ax]
-    c = math.cos(phi)
-    s = math.sin(phi)
-    a = (ax + 1) % 3
-    b = (ax + 2) % 3
-    la, lb = Lb[a], Lb[b]
-    Lb[a] = c * la + s * lb
-    Lb[b] = -s * la + c * lb
-    ch = math.cos(0.5 * phi)
-    sh = math.sin(0.5 * phi)
-    w, x, y, z = q[0], q[1], q[2], q[3]
-    # q * (ch, sh e_ax)
+def _axis_rotation(ax, tau, w, x, y, z, l0, l1, l2, i_ax):
+    """Free rotation about body axis `ax` for time tau: the body turns by phi = tau L_ax / I
+    about that axis (q <- q (cos phi/2, sin phi/2 e_ax)); the body-frame momentum (l0, l1,
+    l2) turns by -phi.  Returns the new (w, x, y, z, l0, l1, l2)."""
+    la = l0 if ax == 0 else (l1 if ax == 1 else l2)
+    half = 0.5 * tau * la / i_ax
+    ch = math.cos(half)
+    sh = math.sin(half)
+    c = 1.0 - 2.0 * sh * sh          # cos(phi), sin(phi) from the half angle
+    s = 2.0 * sh * ch
     if ax == 0:
-        q[0], q[1], q[2], q[3] = w * ch - x * sh, x * ch + w * sh, y * ch + z * sh, z * ch - y * sh
-    elif ax == 1:
-        q[0], q[1], q[2], q[3] = w * ch - y * sh, x * ch - z * sh, y * ch + w * sh, z * ch + x * sh
-    else:
-        q[0], q[1], q[2], q[3] = w * ch - z * sh, x * ch + y * sh, y * ch - x * sh, z * ch + w * sh
+        return (w * ch - x * sh, x * ch + w * sh, y * ch + z * sh, z * ch - y * sh,
+                l0, c * l1 + s * l2, -s * l1 + c * l2)
+    if ax == 1:
+        return (w * ch - y * sh, x * ch - z * sh, y * ch + w * sh, z * ch + x * sh,
+                -s * l2 + c * l0, l1, c * l2 + s * l0)
+    return (w * ch - z * sh, x * ch + y * sh, y * ch - x * sh, z * ch + w * sh,
+            c * l0 + s * l1, -s * l0 + c * l1, l2)
 
 
 @njit(inline="always")
-def _free_rotation(b, dt, bquat, bang, binert, q, Lb, inert):
-    """Rotate body b over dt by the symmetric 3-2-1-2-3 splitting."""
-    for d in range(4):
-        q[d] = bquat[b, d]
-    for d in range(3):
-        inert[d] = binert[b, d]
-    R = quat_to_matrix(q[0], q[1], q[2], q[3])
+def _free_rotation(b, dt, bquat, bang, binert):
+    """Rotate body b over dt by the symmetric 3-2-1-2-3 splitting (bquat updated)."""
+    w, x, y, z = bquat[b, 0], bquat[b, 1], bquat[b, 2], bquat[b, 3]
+    R = quat_to_matrix(w, x, y, z)
     L0, L1, L2 = bang[b, 0], bang[b, 1], bang[b, 2]
-    Lb[0] = R[0] * L0 + R[3] * L1 + R[6] * L2
-    Lb[1] = R[1] * L0 + R[4] * L1 + R[7] * L2
-    Lb[2] = R[2] * L0 + R[5] * L1 + R[8] * L2
+    l0 = R[0] * L0 + R[3] * L1 + R[6] * L2
+    l1 = R[1] * L0 + R[4] * L1 + R[7] * L2
+    l2 = R[2] * L0 + R[5] * L1 + R[8] * L2
+    i0, i1, i2 = binert[b, 0], binert[b, 1], binert[b, 2]
     h = 0.5 * dt
-    _axis_rotation(2, h, q, Lb, inert)
-    _axis_rotation(1, h, q, Lb, inert)
-    _axis_rotation(0, dt, q, Lb, inert)
-    _axis_rotation(1, h, q, Lb, inert)
-    _axis_rotation(2, h, q, Lb, inert)
-    nq = 1.0 / math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
-    for d in range(4):
-        bquat[b, d] = q[d] * nq
+    w, x, y, z, l0, l1, l2 = _axis_rotation(2, h, w, x, y, z, l0, l1, l2, i2)
+    w, x, y, z, l0, l1, l2 = _axis_rotation(1, h, w, x, y, z, l0, l1, l2, i1)
+    w, x, y, z, l0, l1, l2 = _axis_rotation(0, dt, w, x, y, z, l0, l1, l2, i0)
+    w, x, y, z, l0, l1, l2 = _axis_rotation(1, h, w, x, y, z, l0, l1, l2, i1)
+    w, x, y, z, l0, l1, l2 = _axis_rotation(2, h, w, x, y, z, l0, l1, l2, i2)
+    nq = 1.0 / math.sqrt(w * w + x * x + y * y + z * z)
+    bquat[b, 0] = w * nq
+    bquat[b, 1] = x * nq
+    bquat[b, 2] = y * nq
+    bquat[b, 3] = z * nq
 
 
 @njit(cache=True, error_model="numpy", parallel=True, fastmath=True)
@@ -102,9 +97,6 @@ def body_update(mode, dt, gravity, bfirst, bpos, bvel, bang, bquat, bmass, biner
     nb = bpos.shape[0]
     h = 0.5 * dt
     for b in prange(nb):
-        q = np.empty(4)
-        Lb = np.empty(3)
-        inert = np.empty(3)
         m = bmass[b]
         if mode != 3:
             fx = m * gravity[0]
@@ -144,7 +136,7 @@ def body_update(mode, dt, gravity, bfirst, bpos, bvel, bang, bquat, bmass, biner
             bang[b, 2] += tz * h
         moved = mode >= 2
         if moved:
-            _free_rotation(b, dt, bquat, bang, binert, q, Lb, inert)
+            _free_rotation(b, dt, bquat, bang, binert)
             bpos[b, 0] += dt * bvel[b, 0]
             bpos[b, 1] += dt * bvel[b, 1]
             bpos[b, 2] += dt * bvel[b, 2]

@@ -7,17 +7,40 @@ Cundall 2004, Int. J. Rock Mech. Min. Sci. 41, 1329): from the moment a bond for
 
 with v, w the velocity and angular velocity of j relative to i at the bond (n from i to j),
 A = pi R_B^2, J = pi R_B^4 / 2, S_n, S_t stiffnesses per unit area (N/m^3).  The force and
-moment stored are those on i; j gets the opposite.  The shear force and bending moment are
-kept in the plane normal to the bond: projected on it each step with their length kept.
-A bond breaks when the tensile stress F_n/A + 2 |M_t| R_B / J (F_n > 0 in tension) exceeds
-sigma_c, or the shear stress |F_t|/A + |M_n| R_B / J exceeds tau_c.  Bond loads are added
-on top of the Hertz-Mindlin contact of the two spheres (which acts only while they overlap),
-as a parallel bond acts beside the contact.
+moment stored are those on i; j gets the opposite.  The bond point lies on the line of
+centres, splitting it in the ratio of the radii.
 
-Arrays: bi, bj (nb,) int64 sphere indices; bpar (nb, 5): S_n, S_t (N/m^3), sigma_c, tau_c
-(Pa), R_B (m); bstate (nb, 8): [0] F_n scalar (N, + tension), [1:4] F_t (N), [4] M_n
-scalar (N m), [5:8] M_t (N m); bflag (nb,) int64: 0 intact, 1 broken in tension, 2 broken
-in shear; btime (nb,) time of breakage (s; inf while intact).
+Objectivity: the stored shear force and bending moment live in the plane normal to the
+bond.  Each step they are turned with the bond: projected on the new plane and rescaled to
+their length (the tilt of n), then turned about n by the mean spin of the two spheres about
+n, s = (w_i + w_j).n dt / 2, with Cayley's form of the rotation, p' = ((1 - s^2/4) p +
+s n x p) / (1 + s^2/4), which keeps the length exactly (Potyondy & Cundall's "rotation of
+the contact plane").  A pair turning as one rigid body therefore carries its loads along
+instead of building spurious ones.  What remains for a pair that turns while loaded is the
+incremental law's energy error of second order in the step (2e-4 of the energy over a full
+turn at 2 % of the critical step, four times less at half the step: tests/dem/test_bonds.py);
+a pair oscillating along its axis keeps its energy to 1e-8.
+
+Breakage: a bond breaks when the tensile stress F_n/A + 2 |M_t| R_B / J (F_n > 0 in
+tension) exceeds sigma_c, or the shear stress |F_t|/A + |M_n| R_B / J exceeds tau_c
+(checked after the increment, compared in squares so that no square root is taken unless a
+bond breaks; a broken bond carries nothing from that step on; it is flagged as broken in
+tension or in shear by the larger of sigma/sigma_c and tau/tau_c).  Bond loads are added
+on top of the Hertz-Mindlin contact of the two spheres (which acts only while they
+overlap), as a parallel bond acts beside the contact.
+
+Optional viscous damping (default off): a dashpot beside each of the four springs,
+F = -c v_rel (normal and shear at the bond point), M = -c w_rel (twist and bending), with
+c = 2 zeta sqrt(k mu) of the two-body system (mu the pair's effective mass or moment of
+inertia for that motion), computed when the bond is formed (dem.Simulation.add_bond).
+Damping loads are not stored and do not enter the breakage stresses.
+
+Arrays: bi, bj (nb,) int64 sphere indices; bpar (nb, 11): [0] S_n, [1] S_t (N/m^3),
+[2] sigma_c, [3] tau_c (Pa), [4] R_B (m), [5] c_n, [6] c_t (N s/m), [7] c_twist,
+[8] c_bend (N m s), [9] 1/A (1/m^2), [10] R_B/J (1/m^3); bstate (nb, 8): [0] F_n
+scalar (N, + tension), [1:4] F_t (N), [4] M_n scalar (N m), [5:8] M_t (N m); bflag (nb,)
+int64: 0 intact, 1 broken in tension, 2 broken in shear; btime (nb,) time of breakage (s;
+inf while intact).
 """
 import math
 
@@ -26,6 +49,24 @@ from numba import njit
 INTACT = 0
 BROKEN_TENSION = 1
 BROKEN_SHEAR = 2
+N_BOND_PARAMS = 11
+
+
+@njit(cache=True, error_model="numpy", fastmath=True, inline="always")
+def _turn(px, py, pz, nx, ny, nz, c1, c2):
+    """p put into the plane normal to n with its length kept, then turned about n by the
+    angle whose Cayley coefficients are c1 = (1 - s^2/4)/(1 + s^2/4), c2 = s/(1 + s^2/4)."""
+    len2 = px * px + py * py + pz * pz
+    pn = px * nx + py * ny + pz * nz
+    rest = len2 - pn * pn
+    if rest <= 0.0:
+        return 0.0, 0.0, 0.0
+    k = math.sqrt(len2 / rest)
+    px = (px - pn * nx) * k
+    py = (py - pn * ny) * k
+    pz = (pz - pn * nz) * k
+    return (c1 * px + c2 * (ny * pz - nz * py), c1 * py + c2 * (nz * px - nx * pz),
+            c1 * pz + c2 * (nx * py - ny * px))
 
 
 @njit(cache=True, error_model="numpy", fastmath=True)
@@ -42,70 +83,99 @@ def bond_forces(pos, vel, omg, rad, bi, bj, bpar, bstate, bflag, btime, dt, t, f
         dy = pos[j, 1] - pos[i, 1]
         dz = pos[j, 2] - pos[i, 2]
         d = math.sqrt(dx * dx + dy * dy + dz * dz)
-        nx, ny, nz = dx / d, dy / d, dz / d
+        inv = 1.0 / d
+        nx, ny, nz = dx * inv, dy * inv, dz * inv
         ri = rad[i]
         rj = rad[j]
-        # the bond's centre: on the line of centres, splitting the gap in the radii' ratio
+        # the bond's centre: on the line of centres, splitting it in the radii's ratio
         ai = d * ri / (ri + rj)
         aj = d - ai
+        oix, oiy, oiz = omg[i, 0], omg[i, 1], omg[i, 2]
+        ojx, ojy, ojz = omg[j, 0], omg[j, 1], omg[j, 2]
         # velocity of j's material point at the bond relative to i's
-        vx = (vel[j, 0] - aj * (omg[j, 1] * nz - omg[j, 2] * ny)
-              - vel[i, 0] - ai * (omg[i, 1] * nz - omg[i, 2] * ny))
-        vy = (vel[j, 1] - aj * (omg[j, 2] * nx - omg[j, 0] * nz)
-              - vel[i, 1] - ai * (omg[i, 2] * nx - omg[i, 0] * nz))
-        vz = (vel[j, 2] - aj * (omg[j, 0] * ny - omg[j, 1] * nx)
-              - vel[i, 2] - ai * (omg[i, 0] * ny - omg[i, 1] * nx))
+        vx = (vel[j, 0] - aj * (ojy * nz - ojz * ny)
+              - vel[i, 0] - ai * (oiy * nz - oiz * ny))
+        vy = (vel[j, 1] - aj * (ojz * nx - ojx * nz)
+              - vel[i, 1] - ai * (oiz * nx - oix * nz))
+        vz = (vel[j, 2] - aj * (ojx * ny - ojy * nx)
+              - vel[i, 2] - ai * (oix * ny - oiy * nx))
         vn = vx * nx + vy * ny + vz * nz
         vtx, vty, vtz = vx - vn * nx, vy - vn * ny, vz - vn * nz
-        wx = omg[j, 0] - omg[i, 0]
-        wy = omg[j, 1] - omg[i, 1]
-        wz = omg[j, 2] - omg[i, 2]
+        wx = ojx - oix
+        wy = ojy - oiy
+        wz = ojz - oiz
         wn = wx * nx + wy * ny + wz * nz
         wtx, wty, wtz = wx - wn * nx, wy - wn * ny, wz - wn * nz
         sn = bpar[b, 0]
         st = bpar[b, 1]
         rb = bpar[b, 4]
         area = math.pi * rb * rb
-        polar = 0.5 * math.pi * rb ** 4
-        st_ = bstate[b]
-        # keep the stored shear force and bending moment in the plane normal to the bond
-        for o in (1, 5):
-            px, py, pz = st_[o], st_[o + 1], st_[o + 2]
-            len0 = math.sqrt(px * px + py * py + pz * pz)
-            if len0 > 0.0:
-                pn = px * nx + py * ny + pz * nz
-                px, py, pz = px - pn * nx, py - pn * ny, pz - pn * nz
-                len1 = math.sqrt(px * px + py * py + pz * pz)
-                k = len0 / len1 if len1 > 0.0 else 0.0
-                st_[o], st_[o + 1], st_[o + 2] = px * k, py * k, pz * k
-        st_[0] += sn * area * vn * dt
-        st_[1] += st * area * vtx * dt
-        st_[2] += st * area * vty * dt
-        st_[3] += st * area * vtz * dt
-        st_[4] += st * polar * wn * dt
-        st_[5] += sn * 0.5 * polar * wtx * dt
-        st_[6] += sn * 0.5 * polar * wty * dt
-        st_[7] += sn * 0.5 * polar * wtz * dt
-        fn = st_[0]
-        ft = math.sqrt(st_[1] ** 2 + st_[2] ** 2 + st_[3] ** 2)
-        mn = abs(st_[4])
-        mt = math.sqrt(st_[5] ** 2 + st_[6] ** 2 + st_[7] ** 2)
-        sigma = fn / area + 2.0 * mt * rb / polar
-        tau = ft / area + mn * rb / polar
-        if sigma > bpar[b, 2] or tau > bpar[b, 3]:
+        polar = 0.5 * area * rb * rb
+        # turn the stored shear force and bending moment with the bond: onto the plane
+        # normal to n with their length kept (the tilt of n), then about n by the mean spin
+        # (Cayley's form of the rotation: length kept exactly; see the module docstring)
+        spin = 0.5 * ((oix + ojx) * nx + (oiy + ojy) * ny + (oiz + ojz) * nz) * dt
+        h = 0.25 * spin * spin
+        cay = 1.0 / (1.0 + h)
+        c1 = (1.0 - h) * cay
+        c2 = spin * cay
+        ftx, fty, ftz = _turn(bstate[b, 1], bstate[b, 2], bstate[b, 3], nx, ny, nz, c1, c2)
+        mtx, mty, mtz = _turn(bstate[b, 5], bstate[b, 6], bstate[b, 7], nx, ny, nz, c1, c2)
+        ka = sn * area * dt
+        kt = st * area * dt
+        fn = bstate[b, 0] + ka * vn
+        ftx += kt * vtx
+        fty += kt * vty
+        ftz += kt * vtz
+        mn = bstate[b, 4] + st * polar * wn * dt
+        kb = 0.5 * sn * polar * dt
+        mtx += kb * wtx
+        mty += kb * wty
+        mtz += kb * wtz
+        # breakage: sigma = F_n/A + 2 |M_t| R_B/J > sigma_c or tau = |F_t|/A + |M_n| R_B/J
+        # > tau_c, compared in squares (no square root unless a bond breaks)
+        inv_a = bpar[b, 9]
+        c_rj = bpar[b, 10]
+        s_rest = bpar[b, 2] - fn * inv_a
+        t_rest = bpar[b, 3] - abs(mn) * c_rj
+        mt2 = mtx * mtx + mty * mty + mtz * mtz
+        ft2 = ftx * ftx + fty * fty + ftz * ftz
+        if (s_rest < 0.0 or 4.0 * c_rj * c_rj * mt2 > s_rest * s_rest
+                or t_rest < 0.0 or inv_a * inv_a * ft2 > t_rest * t_rest):
+            sigma = fn * inv_a + 2.0 * c_rj * math.sqrt(mt2)
+            tau = math.sqrt(ft2) * inv_a + abs(mn) * c_rj
             bflag[b] = BROKEN_TENSION if sigma / bpar[b, 2] >= tau / bpar[b, 3] else BROKEN_SHEAR
             btime[b] = t
             for o in range(8):
-                st_[o] = 0.0
+                bstate[b, o] = 0.0
             nbroken += 1
             continue
-        # loads on i (j gets the opposite force and moment)
-        fx = fn * nx + st_[1]
-        fy = fn * ny + st_[2]
-        fz = fn * nz + st_[3]
-        mx = st_[4] * nx + st_[5]
-        my = st_[4] * ny + st_[6]
-        mz = st_[4] * nz + st_[7]
+        bstate[b, 0] = fn
+        bstate[b, 1] = ftx
+        bstate[b, 2] = fty
+        bstate[b, 3] = ftz
+        bstate[b, 4] = mn
+        bstate[b, 5] = mtx
+        bstate[b, 6] = mty
+        bstate[b, 7] = mtz
+        # loads on i (j gets the opposite force and moment); dashpots added, not stored
+        fx = fn * nx + ftx
+        fy = fn * ny + fty
+        fz = fn * nz + ftz
+        mx = mn * nx + mtx
+        my = mn * ny + mty
+        mz = mn * nz + mtz
+        cn = bpar[b, 5]
+        if cn > 0.0:
+            ct = bpar[b, 6]
+            cw = bpar[b, 7]
+            cb = bpar[b, 8]
+            fx += cn * vn * nx + ct * vtx
+            fy += cn * vn * ny + ct * vty
+            fz += cn * vn * nz + ct * vtz
+            mx += cw * wn * nx + cb * wtx
+            my += cw * wn * ny + cb * wty
+            mz += cw * wn * nz + cb * wtz
         fb[i, 0] += fx
         fb[i, 1] += fy
         fb[i, 2] += fz

@@ -51,6 +51,7 @@ __all__ = [
     "upper_boundary",
     "fit_flanks",
     "save_angle_figure",
+    "angle_figure_png",
 ]
 
 _KINDS = ("cone", "slope")
@@ -225,13 +226,18 @@ def _line_fit(s, h):
 
 
 def fit_flanks(s, h, *, kind="cone", apex_exclude=0.15, toe_exclude=0.15, toe_level=0.05,
-               apex_s=None, slope_limits=None, base_height=None, min_points=5, source="pile"):
+               apex_s=None, slope_limits=None, base_height=None, min_points=5, source="pile",
+               crest_level=0.95):
     """Fit straight lines to the flank(s) of an upper boundary ``h(s)`` (NaN where empty).
 
     ``kind="cone"``: two flanks, left and right of the apex (``apex_s``, or the median ``s``
     of the columns within 5 % of the top).  ``kind="slope"``: one flank, fitted between
-    ``slope_limits`` (s_min, s_max) if given, else over the whole boundary trimmed by
-    ``apex_exclude`` at its high end and ``toe_exclude`` at its low end.  ``base_height``
+    ``slope_limits`` (s_min, s_max) if given, else from the crest to the toe trimmed by
+    ``apex_exclude`` at the crest and ``toe_exclude`` at the toe (fractions of the crest-toe
+    width).  The high end is the half of the boundary with the larger mean height; the crest
+    is the column within ``crest_level`` of the top that lies farthest towards the low end,
+    so a flat top beyond it (the undisturbed fill of a seed box) is left out; the toe is the
+    outermost column on the low side above ``toe_level`` of the height.  ``base_height``
     is the floor level (default: the lowest boundary point).  Returns
     ``(flanks, apex_s, height, base)`` with ``flanks`` a dict side -> :class:`FlankFit`.
     """
@@ -276,6 +282,7 @@ def fit_flanks(s, h, *, kind="cone", apex_exclude=0.15, toe_exclude=0.15, toe_le
         if slope_limits is not None:
             lo, hi = sorted(float(v) for v in slope_limits)
             sel = ok & (s >= lo) & (s <= hi)
+            crest = None
         else:
             pile = ok & (hh > toe_level * H)
             sp = s[pile]
@@ -283,17 +290,25 @@ def fit_flanks(s, h, *, kind="cone", apex_exclude=0.15, toe_exclude=0.15, toe_le
             w = hi - lo
             # which end is high: compare mean heights of the two halves
             left_high = np.nanmean(hh[pile & (s < lo + w / 2)]) > np.nanmean(hh[pile & (s >= lo + w / 2)])
-            a_lo, a_hi = (apex_exclude, toe_exclude) if left_high else (toe_exclude, apex_exclude)
-            sel = ok & (s >= lo + a_lo * w) & (s <= hi - a_hi * w)
+            # crest: the column within crest_level of the top lying farthest towards the low
+            # end (a flat top left of it, as in a seed box, is not part of the slope); toe: the
+            # outermost column above toe_level on the low side
+            top = ok & (hh >= crest_level * H)
+            crest = float(s[top].max()) if left_high else float(s[top].min())
+            toe = hi if left_high else lo
+            width = abs(toe - crest)
+            d = (s - crest) if left_high else (crest - s)
+            sel = ok & (d >= apex_exclude * width) & (d <= (1.0 - toe_exclude) * width)
         one("slope", sel)
-        apex_s = float(s[ok][np.argmax(hh[ok])]) if apex_s is None else apex_s
+        if apex_s is None:
+            apex_s = crest if crest is not None else float(s[ok][np.argmax(hh[ok])])
     else:
         raise ValueError(f"kind must be one of {_KINDS}, got {kind!r}")
     return flanks, float(apex_s), H, base
 
 
 def _view_from_mask(mask, *, s0, h_top, px, azimuth, kind, apex_exclude, toe_exclude, toe_level,
-                    apex_s, slope_limits, base_height, source):
+                    apex_s, slope_limits, base_height, source, crest_level=0.95):
     """Largest component -> upper boundary -> flank fit, for one binary side view."""
     comp = largest_component(mask)
     if not comp.any():
@@ -304,7 +319,8 @@ def _view_from_mask(mask, *, s0, h_top, px, azimuth, kind, apex_exclude, toe_exc
     h = np.where(top >= 0, h_top - (top + 0.5) * px, np.nan)
     flanks, apex, H, base = fit_flanks(
         s, h, kind=kind, apex_exclude=apex_exclude, toe_exclude=toe_exclude, toe_level=toe_level,
-        apex_s=apex_s, slope_limits=slope_limits, base_height=base_height, source=source)
+        apex_s=apex_s, slope_limits=slope_limits, base_height=base_height, source=source,
+        crest_level=crest_level)
     angle = float(np.mean([f.angle for f in flanks.values()]))
     extent = (s0, s0 + ncol * px, h_top - comp.shape[0] * px, h_top)
     return ViewFit(azimuth, angle, flanks, apex, H, base, s, h, comp, extent)
@@ -324,9 +340,11 @@ def _summarise(views, kind, unit, source):
                      flank_angles, source)
 
 
-def _check_common(kind, apex_exclude, toe_exclude, toe_level):
+def _check_common(kind, apex_exclude, toe_exclude, toe_level, crest_level=0.95):
     if kind not in _KINDS:
         raise ValueError(f"kind must be one of {_KINDS}, got {kind!r}")
+    if not (0.0 < float(crest_level) <= 1.0):
+        raise ValueError(f"crest_level must be in (0, 1], got {crest_level!r}")
     for name, v in (("apex_exclude", apex_exclude), ("toe_exclude", toe_exclude), ("toe_level", toe_level)):
         if not (0.0 <= float(v) < 1.0):
             raise ValueError(f"{name} must be in [0, 1), got {v!r}")
@@ -339,7 +357,7 @@ def _check_common(kind, apex_exclude, toe_exclude, toe_level):
 
 def measure_pile_angle(positions, radii, *, pixel_size=None, azimuths=None, axis_center=None,
                        apex_exclude=0.15, toe_exclude=0.15, toe_level=0.05, floor_z=0.0,
-                       kind="cone", slope_limits=None, image_path=None):
+                       kind="cone", slope_limits=None, image_path=None, crest_level=0.95):
     """Angle of a pile of spheres, measured on rendered side views like a lab photo.
 
     Parameters
@@ -360,12 +378,15 @@ def measure_pile_angle(positions, radii, *, pixel_size=None, azimuths=None, axis
     floor_z : height of the floor (the plate the pile stands on); heights are measured from it.
     kind : "cone" (two flanks per view, averaged) or "slope" (one flank, e.g. the free surface
         left in a seed box).
-    slope_limits : (s_min, s_max) in metres, the horizontal window of a slope fit.
+    slope_limits : (s_min, s_max) in metres, the horizontal window of a slope fit; default
+        the crest-to-toe window of :func:`fit_flanks` (``crest_level``, exclusions).
+    crest_level : slope only: the crest is the column within this fraction of the top lying
+        farthest towards the low end (see :func:`fit_flanks`).
     image_path : if given, :func:`save_angle_figure` writes the views and fits there (PNG).
 
     Returns a :class:`PileAngle` (dict-like: ``result["angle"]``, ``result["sd"]``).
     """
-    _check_common(kind, apex_exclude, toe_exclude, toe_level)
+    _check_common(kind, apex_exclude, toe_exclude, toe_level, crest_level)
     P = np.asarray(positions, dtype=float)
     if P.ndim != 2 or P.shape[1] != 3:
         raise ValueError(f"positions must be an (N, 3) array, got shape {P.shape}")
@@ -405,7 +426,7 @@ def measure_pile_angle(positions, radii, *, pixel_size=None, azimuths=None, axis
         views.append(_view_from_mask(
             mask, s0=s0, h_top=h_top, px=px, azimuth=az, kind=kind, apex_exclude=apex_exclude,
             toe_exclude=toe_exclude, toe_level=toe_level, apex_s=split, slope_limits=slope_limits,
-            base_height=0.0, source=f"spheres, azimuth {az:g} deg"))
+            base_height=0.0, source=f"spheres, azimuth {az:g} deg", crest_level=crest_level))
     result = _summarise(views, kind, "m", f"{P.shape[0]} spheres")
     if image_path is not None:
         save_angle_figure(result, image_path)
@@ -484,7 +505,8 @@ def binarize_image(grey, *, dark_pile=None, threshold=None):
 
 def measure_pile_angle_image(path_or_array, *, pixel_size=None, dark_pile=None, kind="cone",
                              apex_exclude=0.15, toe_exclude=0.15, toe_level=0.05, floor_row=None,
-                             slope_limits=None, median_size=5, threshold=None, image_path=None):
+                             slope_limits=None, median_size=5, threshold=None, image_path=None,
+                             crest_level=0.95):
     """Angle of a pile in a side photo (or a grey/RGB array), by the same fit as the spheres.
 
     Expected input: the camera level with the pile base and looking horizontally, the whole
@@ -494,6 +516,18 @@ def measure_pile_angle_image(path_or_array, *, pixel_size=None, dark_pile=None, 
     lowest point of the pile's upper boundary, which is the bottom of the image when the pile
     touches it, or the top of a plate of the pile's colour that spans the image.
 
+    In short, it expects: a PNG or JPEG (anything Pillow reads; 8- or 16-bit grey, RGB or
+    RGBA) or an array (H, W) / (H, W, 3), of a dark pile on a light background or the
+    reverse, with a contrast Otsu's threshold can split (the pile a clearly different grey
+    from the background, no strong shadows or reflections of the pile's grey in the
+    background), the camera axis horizontal (no perspective correction is made), a
+    resolution of at least a few pixels per particle, cropped to the pile and its floor
+    (device edges, rulers and labels outside the frame or of the background's grey).  For a
+    seed-box slope (``kind="slope"``) crop to the inside of the box, the side wall of the box
+    being the background, with the slope's crest and toe in view; the box's floor is the
+    image bottom or ``floor_row``.  ``pixel_size`` (metres per pixel, from a scale in the
+    photo) only changes the unit of the lengths, not the angle.
+
     Steps: median filter (``median_size``) of each channel, grey, Otsu threshold (or
     ``threshold``), polarity from ``dark_pile`` (True: dark pile on light background; False:
     the reverse; None: decided from the top row), largest connected component, upper boundary,
@@ -502,7 +536,7 @@ def measure_pile_angle_image(path_or_array, *, pixel_size=None, dark_pile=None, 
 
     Raises ValueError naming the file when no pile can be found.
     """
-    _check_common(kind, apex_exclude, toe_exclude, toe_level)
+    _check_common(kind, apex_exclude, toe_exclude, toe_level, crest_level)
     name = str(path_or_array) if isinstance(path_or_array, (str, Path)) else "image array"
     grey = load_grey_image(path_or_array, median_size=median_size)
     if floor_row is not None:
@@ -532,7 +566,7 @@ def measure_pile_angle_image(path_or_array, *, pixel_size=None, dark_pile=None, 
         view = _view_from_mask(
             comp, s0=0.0, h_top=nrow * px, px=px, azimuth=None, kind=kind, apex_exclude=apex_exclude,
             toe_exclude=toe_exclude, toe_level=toe_level, apex_s=None, slope_limits=slope_limits,
-            base_height=None, source=name)
+            base_height=None, source=name, crest_level=crest_level)
     except ValueError as exc:
         msg = str(exc)
         raise ValueError(msg if msg.startswith(name) else f"{name}: {msg}") from None
@@ -546,7 +580,28 @@ def measure_pile_angle_image(path_or_array, *, pixel_size=None, dark_pile=None, 
 # figure
 
 def save_angle_figure(result, path, *, dpi=120):
-    """PNG of each view's silhouette with its boundary, fitted lines and angles (matplotlib Agg)."""
+    """PNG of each view's silhouette with its boundary, fitted lines and angles (matplotlib Agg).
+
+    ``path``: a file name or a writable binary file object.  Returns the path (or the object).
+    """
+    fig = _angle_figure(result)
+    if hasattr(path, "write"):
+        fig.savefig(path, dpi=dpi, format="png")
+        return path
+    fig.savefig(str(path), dpi=dpi, format="png")
+    return Path(path)
+
+
+def angle_figure_png(result, *, dpi=100) -> bytes:
+    """The figure of :func:`save_angle_figure` as PNG bytes (for a lab test's result)."""
+    import io
+
+    buf = io.BytesIO()
+    save_angle_figure(result, buf, dpi=dpi)
+    return buf.getvalue()
+
+
+def _angle_figure(result):
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -587,5 +642,4 @@ def save_angle_figure(result, path, *, dpi=120):
     fig.suptitle(f"{result['kind']} angle {angle:.2f} \u00b1 {sd:.2f}\u00b0 (sd of {result['sd_of']}), "
                  f"{result['source']}", fontsize=10)
     fig.tight_layout()
-    fig.savefig(str(path), dpi=dpi, format="png")
-    return Path(path)
+    return fig

@@ -190,3 +190,65 @@ def test_image_without_pile_names_the_file(tmp_path):
     text.write_text("not an image")
     with pytest.raises(ValueError, match="notes.png"):
         measure_pile_angle_image(text)
+
+
+def fill_with_plateau(beta_deg, *, length=0.15, width=0.05, fill=0.06, r=0.001, n=9000, seed=5):
+    """A seed box after discharge: a flat top at `fill`, then a slope of angle beta down to
+    the outlet at x = length (surface h(x) = min(fill, (length - x) tan beta))."""
+    rng = np.random.default_rng(seed)
+    t = np.tan(np.radians(beta_deg))
+    x = rng.random(n) * length
+    y = rng.random(n) * width
+    top = np.minimum(fill, (length - x) * t)
+    keep = top > 2 * r
+    x, y, top = x[keep], y[keep], top[keep]
+    on_slope = (length - x) * t < fill
+    depth = np.where(on_slope, r / np.cos(np.radians(beta_deg)), r)
+    surf = np.c_[x, y, top - depth]
+    inner = np.c_[x, y, rng.random(x.size) * (top - r)]
+    return np.r_[surf, inner]
+
+
+@pytest.mark.parametrize("beta", [20.0, 30.0, 40.0])
+def test_slope_with_flat_top_fitted_from_crest_to_toe(beta):
+    fill = 0.04 if beta < 25 else 0.06
+    P = fill_with_plateau(beta, fill=fill)
+    res = measure_pile_angle(P, 0.001, kind="slope", pixel_size=0.00025)
+    assert abs(res["angle"] - beta) < 0.5
+    f = res.views[0].flanks["slope"]
+    crest = 0.15 - fill / np.tan(np.radians(beta))
+    # the window starts past the crest and ends before the toe
+    assert crest < f.s_range[0] and f.s_range[1] < 0.15
+    # the old rule (the whole boundary trimmed by fractions of its width) takes in the flat
+    # top and gives a lower angle: the crest-to-toe window is what makes the difference
+    s = res.views[0].boundary_s
+    h = res.views[0].boundary_h
+    ok = np.isfinite(h)
+    lo, hi = s[ok].min(), s[ok].max()
+    naive = (s >= lo + 0.15 * (hi - lo)) & (s <= hi - 0.15 * (hi - lo)) & ok
+    m = np.polyfit(s[naive], h[naive], 1)[0]
+    assert np.degrees(np.arctan(-m)) < beta - 1.0
+
+
+@pytest.mark.parametrize("beta", [20.0, 30.0, 40.0])
+def test_photo_of_box_slope_with_flat_top(beta):
+    h, w = 320, 600
+    fill = 140 if beta < 25 else 220
+    yy, xx = np.mgrid[0:h, 0:w]
+    surface = np.minimum(fill, (w - 0.5 - xx) * np.tan(np.radians(beta)))
+    img = np.where(h - 0.5 - yy < surface, 60, 200).astype(float)
+    img += np.random.default_rng(int(beta)).normal(0, 20, img.shape)
+    res = measure_pile_angle_image(np.clip(img, 0, 255).astype(np.uint8), kind="slope")
+    assert abs(res.angle - beta) < 0.5
+
+
+def test_figure_as_png_bytes():
+    from dem.labtests import angle_figure_png
+
+    res = measure_pile_angle(cone_of_spheres(30.0, n_surface=1500, n_inside=500), 0.0006,
+                             azimuths=(0, 90))
+    png = angle_figure_png(res)
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 5000
+    import io
+    with Image.open(io.BytesIO(png)) as im:
+        assert im.size[0] > 300

@@ -1,0 +1,99 @@
+#!/usr/bin/env python3
+"""Wall time of the virtual lab tests at full scale and at the quickstart's reduced fidelity.
+
+For each case it prints: seeds, spheres, time step, simulated time, steps, wall time of the
+whole run (placement, simulation, measurement, images), engine time, sphere-steps per second
+of the engine, the responses, and the target it is held to on the 2-core machine:
+
+* cylinder_lift full (Study A: 100 g, five-sphere seeds): < 3 min
+* seed_box full (Study B: 5,272 five-sphere seeds): < 8 min
+* either test at fidelity="reduced": < 20 s
+
+A warm-up run of a tiny configuration of each test loads (or compiles) the kernels first,
+so no case pays for compilation.  The machine is shared: run it when it is quiet, and
+compare figures from the same run only.
+
+Command lines (from the repository root)::
+
+    .venv/bin/python benchmarks/bench_labtests.py                       # reduced, then full (~10 min)
+    .venv/bin/python benchmarks/bench_labtests.py --fidelity reduced    # the quickstart cases only
+    .venv/bin/python benchmarks/bench_labtests.py --tests cylinder_lift --fidelity full --threads 2
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import sys
+import time
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
+
+import numba  # noqa: E402
+
+from dem.labtests import CylinderLift, SeedBox  # noqa: E402
+
+TESTS = {"cylinder_lift": CylinderLift, "seed_box": SeedBox}
+TARGET_S = {("cylinder_lift", "full"): 180.0, ("seed_box", "full"): 480.0,
+            ("cylinder_lift", "reduced"): 20.0, ("seed_box", "reduced"): 20.0}
+WARMUP = {"cylinder_lift": dict(n_spheres=3, seed_mass=0.004, shear_modulus_scale=0.1,
+                                fill_time_cap=0.2, pile_time_cap=0.1),
+          "seed_box": dict(n_spheres=3, count_scale=0.25, n_seeds=400, shear_modulus_scale=0.1,
+                           fill_time_cap=0.1, flow_time_cap=0.2, min_flow_time=0.1)}
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--tests", default="cylinder_lift,seed_box")
+    ap.add_argument("--fidelity", default="reduced,full")
+    ap.add_argument("--threads", type=int, default=None,
+                    help="Numba threads (default: Numba's, i.e. all cores)")
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--no-warmup", action="store_true")
+    args = ap.parse_args(argv)
+    names = [t.strip() for t in args.tests.split(",") if t.strip()]
+    fids = [f.strip() for f in args.fidelity.split(",") if f.strip()]
+    threads = args.threads or numba.get_num_threads()
+    print(f"# bench_labtests: {platform.node()} {os.cpu_count()} cores, numba {numba.__version__} "
+          f"({numba.config.THREADING_LAYER}), threads {threads}, load average "
+          f"{' '.join(f'{x:.2f}' for x in os.getloadavg())}")
+    if not args.no_warmup:
+        for name in names:
+            t0 = time.perf_counter()
+            try:
+                TESTS[name](threads=threads, **WARMUP[name]).run({}, seed=0)
+            except Exception as exc:      # a warm-up that measures nothing may fail to find a pile
+                print(f"# warm-up {name}: {type(exc).__name__}: {exc}")
+            print(f"# warm-up {name} (kernel load or compile): {time.perf_counter() - t0:.1f} s")
+    head = (f"{'test':<14} {'fidelity':<8} {'seeds':>6} {'sph/seed':>8} {'spheres':>7} {'dt (s)':>9} "
+            f"{'sim (s)':>7} {'steps':>7} {'wall (s)':>8} {'engine':>7} {'sph-steps/s':>11} "
+            f"{'target':>7}  responses")
+    print(head)
+    print("-" * len(head))
+    rows = []
+    for fid in fids:
+        for name in names:
+            test = TESTS[name](fidelity=fid, threads=threads)
+            res = test.run({}, seed=args.seed)
+            i = res.info
+            target = TARGET_S[(name, fid)]
+            ok = "ok" if i["wall_seconds"] < target else "MISS"
+            resp = ", ".join(f"{k} {v:.2f}" for k, v in res.responses.items())
+            line = (f"{name:<14} {fid:<8} {int(i['n_seeds']):>6} {int(i['spheres_per_seed']):>8} "
+                    f"{int(i['n_spheres_total']):>7} {i['time_step']:>9.3g} {i['sim_time']:>7.3f} "
+                    f"{int(i['steps']):>7} {i['wall_seconds']:>8.1f} {i['engine_seconds']:>7.1f} "
+                    f"{i['sphere_steps_per_second']:>11.3g} {ok:>4} <{target:g}s  {resp}")
+            print(line, flush=True)
+            phases = {k: v for k, v in i.items() if k.endswith("_time") and k != "sim_time"}
+            print("    phases (simulated s): " + ", ".join(f"{k} {v:.3f}" for k, v in phases.items())
+                  + "; " + ", ".join(f"{k} {i[k]:.4g}" for k in
+                                     ("fill_height", "lift_distance", "pile_height",
+                                      "seeds_on_disk", "seeds_in_box", "fill_settled",
+                                      "pile_settled", "flow_stopped") if k in i))
+            rows.append((name, fid, i["wall_seconds"], target))
+    print(f"# load average at the end: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
+    return rows
+
+
+if __name__ == "__main__":
+    main()

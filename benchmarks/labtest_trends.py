@@ -1,0 +1,98 @@
+#!/usr/bin/env python3
+"""Do the virtual lab tests respond to friction as piles do?  A printed table.
+
+Each test runs at the quickstart's reduced fidelity (multi-sphere seeds) with one parameter
+at a time set to three levels over Study B's screening ranges, the others at the test's
+defaults:
+
+* ``friction_seed_seed`` (X7, sliding friction seed-seed): 0.10, 0.30, 0.50
+* ``rolling_friction_seed_seed`` (X8, rolling friction seed-seed): 0.01, 0.09, 0.17
+
+with ``--reps`` replicates (seeds 1..reps, or from ``--first-seed``) per level; the table gives the mean and the sd
+over replicates of every angle response, and whether the means rise monotonically.  A first
+row of the cylinder lift checks the other end: frictionless one-sphere seeds (all sliding
+and rolling friction 0), which must spread flat (< 5 deg).
+
+Command lines (from the repository root)::
+
+    .venv/bin/python benchmarks/labtest_trends.py                        # both tests, 2 reps (~15 min)
+    .venv/bin/python benchmarks/labtest_trends.py --tests seed_box --reps 1
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
+
+import numpy as np  # noqa: E402
+
+from dem.labtests import CylinderLift, SeedBox  # noqa: E402
+
+TESTS = {"cylinder_lift": CylinderLift, "seed_box": SeedBox}
+LEVELS = {"friction_seed_seed": (0.10, 0.30, 0.50),
+          "rolling_friction_seed_seed": (0.01, 0.09, 0.17)}
+FRICTIONLESS = {"friction_seed_seed": 0.0, "rolling_friction_seed_seed": 0.0,
+                "friction_seed_wall": 0.0, "rolling_friction_seed_wall": 0.0}
+
+
+def angles(res):
+    return {k: v for k, v in res.responses.items() if k.endswith("_angle")}
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--tests", default="cylinder_lift,seed_box")
+    ap.add_argument("--reps", type=int, default=2)
+    ap.add_argument("--first-seed", type=int, default=1, help="replicates use seeds first..first+reps-1")
+    ap.add_argument("--threads", type=int, default=None)
+    ap.add_argument("--factors", default=",".join(LEVELS))
+    args = ap.parse_args(argv)
+    names = [t.strip() for t in args.tests.split(",") if t.strip()]
+    factors = [f.strip() for f in args.factors.split(",") if f.strip()]
+    seeds = list(range(args.first_seed, args.first_seed + args.reps))
+    all_ok = True
+    t_all = time.perf_counter()
+    print(f"# labtest_trends: fidelity reduced, replicates {seeds}, threads {args.threads or 'default'}")
+    print(f"{'test':<14} {'factor':<27} {'level':>6}  {'response':<20} {'mean':>7} {'sd':>6}  runs (deg)")
+    for name in names:
+        cls = TESTS[name]
+        if name == "cylinder_lift":
+            # the flat end: frictionless one-sphere seeds, measured 0.3 s after the lift (they
+            # never stop spreading on the plate; later the layer breaks up in the side views)
+            flat = cls(fidelity="reduced", n_spheres=1, threads=args.threads, pile_time_cap=0.3)
+            r = flat.run(FRICTIONLESS, seed=1)
+            for k, v in angles(r).items():
+                ok = v < 5.0
+                all_ok &= ok
+                print(f"{name:<14} {'frictionless spheres':<27} {0:>6.2f}  {k:<20} {v:>7.2f} "
+                      f"{'':>6}  {'< 5 deg: ok' if ok else '< 5 deg: FAILED'}", flush=True)
+        test = cls(fidelity="reduced", threads=args.threads)
+        for factor in factors:
+            means: dict[str, list] = {}
+            for level in LEVELS[factor]:
+                results = [test.run({factor: level}, seed=s) for s in seeds]
+                runs = [angles(r) for r in results]
+                # how many runs ended by the kinetic-energy criterion (not at the time cap)
+                ended = sum(int(r.info.get("pile_settled", r.info.get("flow_stopped", 0)))
+                            for r in results)
+                for k in runs[0]:
+                    vals = np.array([rr[k] for rr in runs])
+                    means.setdefault(k, []).append(vals.mean())
+                    sd = vals.std(ddof=1) if len(vals) > 1 else float("nan")
+                    print(f"{name:<14} {factor:<27} {level:>6.2f}  {k:<20} {vals.mean():>7.2f} "
+                          f"{sd:>6.2f}  {' '.join(f'{v:.2f}' for v in vals)}  "
+                          f"(settled {ended}/{len(results)})", flush=True)
+            for k, m in means.items():
+                mono = bool(np.all(np.diff(m) > 0))
+                all_ok &= mono
+                print(f"{name:<14} {factor:<27} {'':>6}  {k:<20} rises monotonically: "
+                      f"{'yes' if mono else 'NO'} ({' < '.join(f'{x:.2f}' for x in m)})", flush=True)
+    print(f"# all checks {'passed' if all_ok else 'NOT passed'}; {time.perf_counter() - t_all:.0f} s")
+    return 0 if all_ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,53 @@
+"""``calibrate run STUDY.yaml``: the whole calibration, from design to verified report.
+
+Runs (or resumes: completed runs are never repeated) every enabled stage of the study,
+locally in worker processes or on a Dask cluster, writes the results store and the report
+into the study's output folder, and prints the time per stage at the end.
+"""
+from __future__ import annotations
+
+import sys
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "run", help="run a study: designs, DEM runs, surrogates, NSGA-II, verification, report",
+        description="Run every stage of a study file, resuming from the results store if it "
+                    "was interrupted, and write report.html / report.md in its output folder.")
+    p.add_argument("study", metavar="STUDY.yaml", help="the study file")
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=int, metavar="N", help="local worker processes")
+    where.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler (tcp://host:8786)")
+    p.add_argument("--progress", choices=("bar", "quiet", "json"), default="bar",
+                   help="live bar on stderr (default), quiet, or JSON lines on stdout")
+    p.add_argument("--fresh", action="store_true",
+                   help="move the stored runs aside and start the study again")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from calibrate.errors import UserError
+    from calibrate.pipeline import format_timings, run_study
+    from calibrate.study import load_study
+
+    if args.workers is not None and args.workers < 1:
+        raise UserError(f"--workers {args.workers}: must be >= 1")
+    study = load_study(args.study)
+    out = run_study(study, workers=args.workers, scheduler=args.scheduler,
+                    progress=args.progress, fresh=args.fresh)
+    stream = sys.stderr if args.progress == "json" else sys.stdout
+    if out.optimisation is not None:
+        ch = out.optimisation.chosen
+        print("chosen (" + out.optimisation.rule + "): " + ", ".join(
+            f"{k} = {float(ch[k]):.4g}" for k in out.rsm_factors), file=stream)
+    for v in out.verification or []:
+        for resp, row in v.table.iterrows():
+            print(f"verification {resp}: DEM {row['mean']:.4g} +/- {row['sd']:.3g} (n {int(row['n'])}) "
+                  f"vs lab {row['lab_mean']:.4g}; p = {row['p']:.3g} -> "
+                  f"{'no significant difference' if row['passed'] else 'DIFFERENT'}", file=stream)
+    failed = sum(len(f) for f in out.failures.values())
+    if failed:
+        print(f"{failed} run(s) failed and were left out (listed in the report)", file=stream)
+    print(f"report: {out.report[0]}", file=stream)
+    print(format_timings(out), file=stream)
+    return 0

@@ -1,0 +1,532 @@
+"""A whole calibration from one study: screening, steepest ascent, response surface,
+surrogates, NSGA-II, verification and the report (``calibrate run STUDY.yaml``).
+
+Each stage with runs goes through :class:`calibrate.runner.Runner` into the study's
+:class:`calibrate.store.ResultStore`, so an interrupted study resumes where it stopped; a
+stage may read its responses from a CSV instead (``data:``).  What a stage passes on:
+
+- screening -> the significant factors (p < alpha of the main-effects model on the
+  Plackett-Burman runs; if none is significant, the two largest effects, said in the report)
+  and the first-order coefficients (coded) for the steepest-ascent direction;
+- steepest ascent -> the response-surface ranges: the two steps that bracket the target, or
+  the best step and its neighbours;
+- response surface -> the runs the surrogates are fitted to (quadratic with ANOVA, and a
+  Gaussian process; the study's ``surrogate.kind`` is the one optimised);
+- optimisation -> the compromise point (and more Pareto points if asked) to verify;
+- verification -> DEM replicates at those points, t-tests against the lab.
+"""
+from __future__ import annotations
+
+import io
+import math
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from calibrate.errors import UserError
+from calibrate.report import Figure, Section, Table, build_report, figure_png, save_sections
+
+
+@dataclass
+class StudyOutcome:
+    """What a study produced; ``timings`` stage -> wall seconds."""
+
+    study: object
+    tables: dict = field(default_factory=dict)          # stage -> DataFrame of ok runs
+    failures: dict = field(default_factory=dict)        # stage -> [(label, reason)]
+    significant: list = field(default_factory=list)
+    rsm_ranges: dict = field(default_factory=dict)
+    analysis: dict = field(default_factory=dict)        # response -> analyze_table result
+    surrogates: dict = field(default_factory=dict)      # "quadratic" / "gp" -> fitted model
+    optimisation: object = None
+    verification: object = None
+    verified_points: list = field(default_factory=list)
+    timings: dict = field(default_factory=dict)
+    report: tuple = ()
+    notes: list = field(default_factory=list)
+
+
+def _png_file(path) -> bytes:
+    return Path(path).read_bytes()
+
+
+class _Clock:
+    def __init__(self, outcome):
+        self.outcome = outcome
+
+    def __call__(self, stage):
+        clock = self
+
+        class _Ctx:
+            def __enter__(self):
+                self.t0 = time.perf_counter()
+
+            def __exit__(self, *exc):
+                clock.outcome.timings[stage] = clock.outcome.timings.get(stage, 0.0) + time.perf_counter() - self.t0
+        return _Ctx()
+
+
+def run_study(study, *, workers=None, scheduler=None, client=None, progress: str = "bar",
+              stream=None, fresh: bool = False) -> StudyOutcome:
+    """Run (or resume) every enabled stage of ``study`` and write its report.
+
+    workers / scheduler / client: where the runs go (default: the study's ``runner:``).
+    progress: bar | quiet | json.  fresh: move the stored runs aside and start again.
+    """
+    from calibrate.progress import Progress
+    from calibrate.runner import Runner
+    from calibrate.store import ResultStore
+
+    stream = stream if stream is not None else sys.stderr
+    out = StudyOutcome(study=study)
+    clock = _Clock(out)
+    study.output.mkdir(parents=True, exist_ok=True)
+    prog = Progress(progress, None if progress == "json" else stream)
+    store = ResultStore(study.output)
+    try:
+        if fresh:
+            for st in store.stages():
+                store.discard_stage(st)
+        ref = study.labtest_ref() if study.runs_dem else None
+        if client is not None:
+            runner = Runner(client=client, retries=study.runner.retries,
+                            threads_per_worker=study.runner.threads_per_worker)
+        elif study.runs_dem:
+            runner = Runner.from_study(study, workers=workers, scheduler=scheduler)
+        else:
+            runner = None
+        ctx = runner if runner is not None else _NullContext()
+        with ctx:
+            q = _quiet_fits()
+            try:
+                _pipeline(study, out, clock, runner, ref, store, prog)
+            finally:
+                q.__exit__(None, None, None)
+    finally:
+        store.close()
+    with clock("report"):
+        q = _quiet_fits()
+        try:
+            out.report = write_study_report(study, out)
+        finally:
+            q.__exit__(None, None, None)
+    return out
+
+
+def _quiet_fits():
+    """scikit-learn warns when a GP length scale reaches its bound (a response that does not
+    depend on a factor): expected here, said in the report by the length scales."""
+    import warnings
+
+    from sklearn.exceptions import ConvergenceWarning
+    ctx = warnings.catch_warnings()
+    ctx.__enter__()
+    warnings.simplefilter("ignore", ConvergenceWarning)
+    return ctx
+
+
+class _NullContext:
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False
+
+
+def _stage_runs(study, stage, design, runner, ref, store, prog, out, replicates=None):
+    """Run a stage's design (or read its data file); the ok rows as a DataFrame."""
+    from calibrate.study import expand_runs, load_stage_data
+
+    st = study.stage(stage)
+    if st.data is not None:
+        df = load_stage_data(study, stage)
+        out.tables[stage] = df
+        return df
+    specs = expand_runs(study, stage, design, replicates=replicates)
+    res = runner.run(specs, ref, store, master_seed=study.seed, on_failure=study.on_failure,
+                     progress=prog)
+    out.failures[stage] = res.failures()
+    if res.stopped:
+        raise UserError(f"stage {stage} stopped: {res.stop_reason} (on_failure: stop); "
+                        f"run the study again to resume")
+    df = res.ok_table()
+    if df.empty:
+        raise UserError(f"stage {stage}: every run failed; first reason: "
+                        f"{out.failures[stage][0][1] if out.failures[stage] else 'unknown'}")
+    out.tables[stage] = df
+    return df
+
+
+def _target(study, response):
+    m = study.measurements.get(response)
+    return None if m is None else float(m.mean)
+
+
+def _pipeline(study, out, clock, runner, ref, store, prog):
+    from calibrate.analysis import analyze_table
+    from calibrate.study import design_problems, stage_design
+
+    S = study.stages
+    responses = list(study.responses)
+    names = [p.name for p in study.parameters]
+    coefficients = None
+    factors = None
+
+    # ---------------------------------------------------------------- screening
+    if S.screening is not None:
+        with clock("screening"):
+            design = None if S.screening.data is not None else stage_design(study, "screening")
+            df = _stage_runs(study, "screening", design, runner, ref, store, prog, out)
+            fs = [study.parameter(f).name for f in S.screening.factors]
+            res, _ = analyze_table(df, fs, responses, model="linear", where="screening: ")
+            out.analysis["screening"] = res
+            sig = []
+            for resp in responses:
+                for f, e in res[resp].get("effects", {}).items():
+                    if e["p"] is not None and e["p"] < S.screening.alpha and f not in sig:
+                        sig.append(f)
+            if not sig:
+                first = res[responses[0]]["effects"]
+                sig = sorted(first, key=lambda f: -abs(first[f]["effect"]))[:2]
+                out.notes.append(f"screening: no factor significant at p < {S.screening.alpha}; "
+                                 f"the two largest effects ({', '.join(sig)}) go on")
+            out.significant = [f for f in fs if f in sig]
+            factors = out.significant
+            steer = S.steepest_ascent.response if S.steepest_ascent is not None else responses[0]
+            coefficients = res[steer]["coefficients_coded"]
+
+    # ---------------------------------------------------------------- steepest ascent
+    ranges = None
+    if S.steepest_ascent is not None:
+        with clock("steepest_ascent"):
+            sa = S.steepest_ascent
+            design = None
+            if sa.data is None:
+                if isinstance(sa.direction, dict):
+                    design = stage_design(study, "steepest_ascent")
+                else:
+                    fs = list(factors) if sa.factors == "significant" else [study.parameter(f).name for f in sa.factors]
+                    coef = {f: float(coefficients.get(f, 0.0)) for f in fs} if coefficients else None
+                    if coef is None:
+                        raise UserError("steepest_ascent: the direction comes from screening, which did not run")
+                    target = _target(study, sa.response)
+                    if sa.sense == "ascent":
+                        up = True
+                    elif sa.sense == "descent":
+                        up = False
+                    else:
+                        centre = res[sa.response]["coefficients_coded"].get("Intercept",
+                                                                            res[sa.response]["mean"])
+                        up = target is None or target > float(centre)
+                    design = stage_design(study, "steepest_ascent", factors=fs,
+                                          coefficients=coef, ascent=up)
+                bad = design_problems(study, design)
+                if bad:
+                    raise UserError("steepest_ascent: the path leaves the physical range: " + "; ".join(bad))
+            df = _stage_runs(study, "steepest_ascent", design, runner, ref, store, prog, out)
+            ranges = _ranges_from_path(study, df, sa)
+            out.rsm_ranges = ranges
+
+    # ---------------------------------------------------------------- response surface
+    if S.response_surface is not None:
+        with clock("response_surface"):
+            rs = S.response_surface
+            fs = list(factors) if rs.factors == "significant" else [study.parameter(f).name for f in rs.factors]
+            if rs.factors == "significant" and factors is None:
+                raise UserError("response_surface: factors 'significant' need the screening stage")
+            design = None
+            if rs.data is None:
+                kw = {"factors": fs}
+                if rs.ranges == "steepest_ascent":
+                    if not ranges:
+                        raise UserError("response_surface: ranges come from the steepest ascent, which did not run")
+                    kw["ranges"] = {f: ranges[f] for f in fs if f in ranges}
+                if rs.design == "bbd" and len(fs) < 3:
+                    raise UserError(f"response_surface: a Box-Behnken design needs 3 or more factors, "
+                                    f"got {len(fs)} ({', '.join(fs)}); use design: ccd")
+                design = stage_design(study, "response_surface", **kw)
+                bad = design_problems(study, design)
+                if bad:
+                    raise UserError("response_surface: " + "; ".join(bad))
+            df = _stage_runs(study, "response_surface", design, runner, ref, store, prog, out)
+            out.tables["response_surface"] = df
+            out.rsm_factors = fs
+
+    # ---------------------------------------------------------------- surrogates
+    if S.surrogate is not None:
+        with clock("surrogate"):
+            df = out.tables.get("response_surface")
+            if df is None:
+                raise UserError("surrogate: needs the response-surface runs (stage response_surface)")
+            fs = out.rsm_factors
+            resp = list(S.surrogate.responses) or responses
+            model = "reduced" if S.surrogate.model == "reduced" else "quadratic"
+            res, rsm = analyze_table(df, fs, resp, model=model, surrogate="gp",
+                                     where="response surface: ", seed=study.stage_seed("surrogate") % (2 ** 31))
+            out.analysis["response_surface"] = res
+            out.surrogates["quadratic"] = rsm
+            from calibrate.objectives import fit_surrogate
+            out.surrogates["gp"] = fit_surrogate(df, fs, resp, surrogate="gp",
+                                                 seed=study.stage_seed("surrogate") % (2 ** 31))
+            out.surrogate_responses = resp
+
+    # ---------------------------------------------------------------- optimisation
+    if S.optimisation is not None:
+        with clock("optimisation"):
+            from calibrate import objectives as O
+            from calibrate.optimize import optimize
+            if not out.surrogates:
+                raise UserError("optimisation: needs a fitted surrogate (stages response_surface and surrogate)")
+            op = S.optimisation
+            kind = S.surrogate.kind
+            fs = out.rsm_factors
+            resp = out.surrogate_responses
+            objs = []
+            for o in op.objectives:
+                if o.kind == "relative_error":
+                    t = o.target if o.target is not None else _target(study, o.response)
+                    objs.append(O.target(o.response, t))
+                elif o.kind == "minimize":
+                    objs.append(O.minimize(o.response))
+                else:
+                    objs.append(O.maximize(o.response))
+            box = {f: (float(df_min), float(df_max)) for f, df_min, df_max in
+                   zip(fs, out.tables["response_surface"][fs].min(), out.tables["response_surface"][fs].max())}
+            if op.bounds:
+                box.update({study.parameter(k).name: tuple(map(float, v)) for k, v in op.bounds.items()})
+            fixed = {f: lo for f, (lo, hi) in box.items() if lo == hi}
+            box = {f: b for f, b in box.items() if f not in fixed}
+            out.optimisation = optimize(out.surrogates[kind], fs, resp, objs, box, fixed=fixed,
+                                        pop=op.population, gen=op.generations, seed=op.seed,
+                                        choose=op.compromise, weights=op.weights)
+            ch = out.optimisation.chosen
+            out.verified_points = [{f: float(ch[f]) for f in fs}]
+
+    # ---------------------------------------------------------------- verification
+    if S.verification is not None:
+        with clock("verification"):
+            from calibrate.verify import LabMeasurement, compare
+            vs = S.verification
+            pts = list(out.verified_points)
+            if out.optimisation is not None and vs.points > 1:
+                par = out.optimisation.pareto
+                extra = np.linspace(0, len(par) - 1, vs.points + 1)[1:].round().astype(int)
+                for i in extra[: vs.points - 1]:
+                    pts.append({f: float(par.iloc[i][f]) for f in out.rsm_factors})
+            design = None
+            if vs.data is None:
+                if vs.params is None and not pts:
+                    raise UserError("verification: no point to verify (no optimisation stage and no verification.params)")
+                design = stage_design(study, "verification", points=pts or None)
+            df = _stage_runs(study, "verification", design, runner, ref, store, prog, out,
+                             replicates=vs.replicates)
+            resp = list(vs.responses) or responses
+            lab = {r: LabMeasurement(m.mean, m.sd, m.n) for r, m in study.measurements.items() if r in resp}
+            results = []
+            rows = df["row"].unique() if "row" in df.columns else [0]
+            for k, row in enumerate(sorted(rows)):
+                sub = df[df["row"] == row] if "row" in df.columns else df
+                values = {r: sub[r].to_numpy(dtype=float) for r in resp if r in lab}
+                predicted = None
+                if out.surrogates and k < len(pts):
+                    X = pd.DataFrame([{f: pts[k][f] for f in out.rsm_factors}])
+                    predicted = {}
+                    kind = S.surrogate.kind
+                    model = out.surrogates[kind]
+                    sresp = out.surrogate_responses
+                    if kind == "gp":
+                        mu, sd = model.predict(X, return_std=True)
+                        mu, sd = np.atleast_2d(mu).reshape(1, -1), np.atleast_2d(sd).reshape(1, -1)
+                        predicted = {r: (float(mu[0, j]), float(sd[0, j])) for j, r in enumerate(sresp) if r in values}
+                    else:
+                        mu = np.asarray(model.predict(X)).reshape(1, -1)
+                        predicted = {r: float(mu[0, j]) for j, r in enumerate(sresp) if r in values}
+                test = "one-sample" if vs.test == "one_sample" else "welch"
+                results.append(compare(values, lab, alpha=vs.alpha, test=test, predicted=predicted))
+            out.verification = results
+
+
+def _ranges_from_path(study, df, sa):
+    """Response-surface ranges from the path: the two steps whose mean responses bracket the
+    target, else the best step and its neighbours."""
+    resp = sa.response
+    fs = [study.parameter(f).name for f in (sa.direction if isinstance(sa.direction, dict) else
+                                            (sa.factors if sa.factors != "significant" else []))]
+    key = "row" if "row" in df.columns else "run_id"
+    g = df.groupby(key)
+    steps = g.first().sort_index()
+    y = g[resp].mean().sort_index().to_numpy()
+    varying = [c for c in study.factor_ranges() if c in steps.columns and steps[c].nunique() > 1]
+    fs = fs or varying
+    target = _target(study, resp)
+    k = None
+    if target is not None and sa.sense == "toward_target":
+        for i in range(len(y) - 1):
+            if (y[i] - target) * (y[i + 1] - target) <= 0:
+                k = (i, i + 1)
+                break
+        if k is None:
+            b = int(np.argmin(np.abs(y - target)))
+            k = (max(b - 1, 0), min(b + 1, len(y) - 1))
+    else:
+        b = int(np.argmax(y) if sa.sense != "descent" else np.argmin(y))
+        k = (max(b - 1, 0), min(b + 1, len(y) - 1))
+    out = {}
+    for f in varying:
+        a, c = float(steps[f].iloc[k[0]]), float(steps[f].iloc[k[1]])
+        out[f] = (min(a, c), max(a, c))
+    return out
+
+
+# ====================================================================== report
+def _fig(plot) -> bytes:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig = plt.figure(figsize=(5.2, 4.0))
+    plot(fig)
+    return figure_png(fig)
+
+
+def write_study_report(study, out: StudyOutcome):
+    """Save the report content of a study outcome and build report.html / report.md."""
+    import tempfile
+
+    from calibrate.analysis import format_report
+    S = study.stages
+    sections = []
+    par = pd.DataFrame([{"name": p.name, "symbol": p.symbol, "maps to": p.maps_to, "unit": p.unit,
+                         "low": p.low, "high": p.high, "hold": p.hold} for p in study.parameters])
+    meas = pd.DataFrame([{"response": m.response, "mean": m.mean, "sd": m.sd, "n": m.n}
+                         for m in study.measurements.values()])
+    paras = [study.description or "", f"Study file: {study.path}. Master seed {study.seed}.",
+             f"Lab test: {study.labtest.name or 'none (all stages read data)'}; settings "
+             f"{study.labtest.settings}; fidelity {study.fidelity or 'full'}.",
+             f"Stages run: {', '.join(S.enabled())}."]
+    if study.fidelity:
+        paras.append("Reduced fidelity (stated by the study): " + ", ".join(f"{k} = {v}" for k, v in study.fidelity.items())
+                     if isinstance(study.fidelity, dict) else str(study.fidelity))
+    sections.append(Section("Study", paragraphs=[p for p in paras if p] + list(out.notes),
+                            tables=[Table("Parameters", par), Table("Lab measurements", meas)]))
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        for stage in ("screening", "steepest_ascent", "response_surface", "verification"):
+            df = out.tables.get(stage)
+            if df is None:
+                continue
+            cols = [c for c in df.columns if c in ("row", "replicate", "run_id")] + \
+                   [p.name for p in study.parameters if p.name in df.columns] + \
+                   [r for r in study.responses if r in df.columns]
+            sec = Section(stage.replace("_", " ").capitalize(),
+                          tables=[Table(f"{stage} runs (successful)", df[cols])])
+            fails = out.failures.get(stage) or []
+            if fails:
+                sec.tables.append(Table("Failed runs (left out of every fit)",
+                                        pd.DataFrame(fails, columns=["run", "reason"])))
+            if stage == "screening" and "screening" in out.analysis:
+                res = out.analysis["screening"]
+                sec.paragraphs.append("Significant factors: " + (", ".join(out.significant) or "none"))
+                from calibrate.analysis import write_plots as ap
+                fs = [study.parameter(f).name for f in S.screening.factors]
+                for resp in study.responses:
+                    eff = res[resp].get("effects")
+                    if eff:
+                        sec.tables.append(Table(f"Effects on {resp}", pd.DataFrame(eff).T.reset_index().rename(columns={"index": "factor"})))
+                from calibrate.analysis import analyze_table
+                _, rsm = analyze_table(df, fs, list(study.responses), model="linear")
+                for p in ap(res, rsm, df, fs, list(study.responses), tmp / "screen"):
+                    if "effects_pareto" in p.name:
+                        sec.figures.append(Figure(f"screening_{p.stem}", f"Pareto chart of effects ({p.stem.split('_')[0]})", _png_file(p)))
+            if stage == "steepest_ascent" and out.rsm_ranges:
+                sec.paragraphs.append("Response-surface ranges from the path: " + ", ".join(
+                    f"{f} {a:g} to {b:g}" for f, (a, b) in out.rsm_ranges.items()))
+            if stage == "response_surface" and "response_surface" in out.analysis:
+                res = out.analysis["response_surface"]
+                sec.blocks.append(format_report(res))
+                from calibrate.analysis import write_plots as ap
+                fs = out.rsm_factors
+                resp = out.surrogate_responses
+                for p in ap(res, out.surrogates["quadratic"], df, fs, resp, tmp / "rsm"):
+                    if "contour" in p.name:
+                        sec.figures.append(Figure(f"rsm_{p.stem}", f"Response surface (quadratic): {p.stem}", _png_file(p)))
+                    elif "predicted_vs_observed" in p.name:
+                        sec.figures.append(Figure(f"rsm_{p.stem}", f"Quadratic: predicted vs observed ({p.stem.split('_')[0]})", _png_file(p)))
+                sec.figures += _gp_figures(out, df, fs, resp)
+            if stage == "verification" and out.verification:
+                for k, v in enumerate(out.verification):
+                    pt = out.verified_points[k] if k < len(out.verified_points) else {}
+                    sec.tables.append(Table(f"Verification at {', '.join(f'{a} = {b:.4g}' for a, b in pt.items()) or 'the given point'}",
+                                            v.table.reset_index() if v.table.index.name else v.table))
+                sec.figures += _pile_images(study, out)
+            sections.append(sec)
+        if out.optimisation is not None:
+            from calibrate.optimize import write_plots as op_plots
+            r = out.optimisation
+            sec = Section("Optimisation (NSGA-II)", paragraphs=[
+                f"Population {r.pop}, generations {r.gen}, seed {r.seed}, {r.n_eval} evaluations "
+                f"in {r.seconds:.1f} s; compromise rule {r.rule}; surrogate {S.surrogate.kind}."] + list(r.warnings))
+            ch = r.chosen
+            sec.tables.append(Table("Chosen compromise", pd.DataFrame([ch]).reset_index(drop=True)))
+            sec.tables.append(Table("Pareto set (every 10th point)", r.pareto.iloc[::10].reset_index(drop=True)))
+            for p in op_plots(r, tmp / "opt"):
+                sec.figures.append(Figure(f"opt_{p.stem}", p.stem.replace("_", " "), _png_file(p)))
+            sections.append(sec)
+    t = pd.DataFrame([{"stage": k, "wall s": round(v, 2)} for k, v in out.timings.items()])
+    sections.append(Section("Time per stage", tables=[Table("Wall time", t)]))
+    save_sections(study.output, f"Calibration report: {study.name}", sections)
+    return build_report(study.output)
+
+
+def _gp_figures(out, df, fs, resp):
+    """GP leave-one-out predicted vs observed (in-sample a GP interpolates: says nothing)."""
+    from surrogates.gp import GaussianProcessSurrogate
+    figs = []
+    X = df[fs].to_numpy(dtype=float)
+    for j, r in enumerate(resp):
+        y = df[r].to_numpy(dtype=float)
+        pred = np.empty_like(y)
+        for i in range(len(y)):
+            keep = np.arange(len(y)) != i
+            gp = GaussianProcessSurrogate(n_restarts_optimizer=0, random_state=0).fit(X[keep], y[keep])
+            pred[i] = float(np.ravel(gp.predict(X[i:i + 1]))[0])
+
+        def plot(fig, y=y, pred=pred, r=r):
+            ax = fig.add_subplot(111)
+            ax.plot(y, pred, "o")
+            lo, hi = min(y.min(), pred.min()), max(y.max(), pred.max())
+            ax.plot([lo, hi], [lo, hi], "k--", lw=1)
+            ax.set_xlabel(f"observed {r}")
+            ax.set_ylabel(f"GP leave-one-out prediction of {r}")
+        figs.append(Figure(f"gp_{r}_loo", f"Gaussian process: leave-one-out predicted vs observed ({r})", _fig(plot)))
+    return figs
+
+
+def _pile_images(study, out):
+    """The images the lab test saved in the verification runs (piles with fitted lines)."""
+    from calibrate.store import ResultStore
+    figs = []
+    try:
+        store = ResultStore(study.output, mode="r")
+    except Exception:       # a data-only verification has no store entries
+        return figs
+    try:
+        done = store.completed("verification")
+        for key in list(done)[:6]:
+            run = store.read("verification", key, arrays=True)
+            for name, png in (run.images or {}).items():
+                data = png if isinstance(png, (bytes, bytearray)) else bytes(np.asarray(png, dtype=np.uint8))
+                figs.append(Figure(f"pile_{run.row}_{run.replicate}_{name}",
+                                   f"verification row {run.row + 1} replicate {run.replicate + 1}: {name}", data))
+    finally:
+        store.close()
+    return figs
+
+
+def format_timings(out: StudyOutcome) -> str:
+    total = sum(out.timings.values())
+    lines = [f"  {k:18s} {v:8.1f} s" for k, v in out.timings.items()]
+    return "time per stage:\n" + "\n".join(lines) + f"\n  {'total':18s} {total:8.1f} s"

@@ -1,0 +1,422 @@
+"""Seed box with funnel and disk: repose and accumulation angles (Study B of ../shared/SPEC.md).
+
+The lab: a plexiglass box 150 x 50 x 200 mm (length x width x height) is filled with seed;
+a baffle is pulled out to open the box's outlet; the seeds run out, through a funnel under
+the outlet, onto a disk of inner diameter 62 mm with a 20 mm rim.  Two angles from one run,
+both measured on side photos by a straight-line fit: the repose angle of the slope left in
+the box and the accumulation angle of the pile on the disk.
+
+Device geometry (x along the box length, y across, z up; the box floor at z = 0, the box
+from x = 0 to ``box_length``, y from -``box_width``/2 to +``box_width``/2).  The source does not
+give the outlet, the funnel or the drop height; these are our choices, all settings:
+
+* outlet: the bottom ``outlet_height`` (60 mm) of the end wall at x = ``box_length``, over the
+  box's full width; the baffle is that part of the end wall and is removed at once (pulled
+  out) when the fill has settled.  60 mm is about half the settled fill: the end wall above
+  it holds the top of the fill like the device's end wall, and the box empties in about a
+  second (a 40 mm outlet took twice as long, for the same slope).
+* funnel: a cone frustum with a vertical axis at x = ``box_length + funnel_offset`` (30 mm
+  beyond the end wall), y = 0; top diameter ``funnel_top_diameter`` (120 mm) at
+  ``funnel_gap`` (10 mm) below the box floor, so that its top circle covers the outlet's
+  footprint and the throw of the stream; exit diameter ``funnel_bottom_diameter`` (32 mm,
+  3.5 seed lengths: wide enough not to arch or to hold the box's outflow back, narrow enough
+  that the stream lands on the middle of the disk and builds a cone, where a 40 mm exit
+  built a flat-topped heap); height ``funnel_height`` (70 mm): the wall stands 57 deg from
+  the horizontal, steeper than the friction angle of seed on plexiglass up to friction 0.7
+  (35 deg), so seeds slide off it.
+* disk: ``disk_diameter`` (62 mm) with a rim ``rim_height`` (20 mm), centred under the
+  funnel, its surface ``drop_height`` (60 mm) below the funnel exit: above the apex of a
+  pile of up to about 45 deg on the rim, so the stream stays free.
+* a catch floor ``catch_depth`` (30 mm) below the disk takes the seeds that run over the rim.
+
+Filling: ``n_seeds`` seeds (default 5,272 as the source simulates), or, when ``fill_height``
+is given, the count that fills the box to that height at solid fraction
+``fill_solid_fraction``.  The source says the box is filled "to 3/4" (150 mm) and simulates
+5,272 seeds; these do not fill 3/4 of it.  With the model seed's volume (the ellipsoid of
+the axes, 88 mm^3, which the 1000-seed mass over the density confirms: 90 mm^3) 5,272 seeds
+hold 4.6e-4 m^3 and settle to 122 mm (solid fraction 0.517, measured), 3/5 of the box; with
+the formula volume (59 mm^3) they would fill only about 80 mm.  The default keeps the count
+(``info["fill_height"]`` of a run says what it gave; :data:`FILL_NOTE`); ``fill_height=0.15``
+asks for the 3/4 fill instead (about 6,500 seeds).
+
+The run, step by step: seeds placed without overlap in a loose column inside the box
+(walls extended up to its top during the pour), settled by the kinetic-energy criterion
+(``fill_time_cap`` at most); the baffle removed; the run ends when the flow has stopped (the
+same criterion at two checks in a row, at least ``min_flow_time`` after the pull) or at
+``flow_time_cap``.  Measurement on every member sphere:
+
+* repose angle: the spheres inside the box, viewed along y (s = x), the free surface fitted
+  from its crest (where the flat top left of the slope ends) to its toe as
+  :func:`dem.measure_pile_angle` ``kind="slope"`` does; the sd is the fit's standard error.
+* accumulation angle: the spheres above the disk's rim top and below the funnel exit within
+  the rim's reach, side views at ``azimuths`` about the disk axis, the rim top as the floor
+  (the pile the photo shows above the rim); mean and sd over views.
+
+Responses: ``repose_angle``, ``repose_angle_se``, ``accumulation_angle``,
+``accumulation_angle_sd`` (deg).
+"""
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+import dem
+from dem.errors import DemInputError
+from dem.labtests.base import LabResult, check_params
+from dem.labtests.measure import (
+    angle_figure_png,
+    measure_pile_angle,
+    render_silhouette,
+    upper_boundary,
+)
+from dem.labtests.seeds import (
+    SeedModel,
+    Setting,
+    add_seeds,
+    body_index,
+    contact_setting_specs,
+    draw_orientations,
+    draw_scales,
+    pour_column,
+    resolve_settings,
+    settings_table,
+    sub_seeds,
+)
+
+FILL_NOTE = ("5,272 seeds of Study B's axes and volume distribution (model seed 88 mm^3) settle "
+             "to about 120 mm in the 150 x 50 mm box, 3/5 of its 200 mm height, not 3/4")
+
+# Study B's screening centre (level 0) for every parameter X1..X8.
+_CONTACT_DEFAULTS = {
+    "restitution_seed_seed": 0.40,        # X6
+    "friction_seed_seed": 0.30,           # X7
+    "rolling_friction_seed_seed": 0.09,   # X8
+    "restitution_seed_wall": 0.40,        # X3 (seed-plexiglass)
+    "friction_seed_wall": 0.50,           # X4
+    "rolling_friction_seed_wall": 0.25,   # X5
+    "seed_shear_modulus": 9.0e6,          # X2
+    "seed_poisson": 0.30,                 # X1
+    "seed_density": 979.3,
+}
+
+SETTINGS: dict[str, Setting] = {
+    "box_length": Setting(0.150, "m", "inner length of the box (x)"),
+    "box_width": Setting(0.050, "m", "inner width of the box (y)"),
+    "box_height": Setting(0.200, "m", "height of the box (the settled fill must fit)"),
+    "outlet_height": Setting(0.060, "m", "height of the outlet at the bottom of the end wall "
+                             "(full width), closed by the baffle"),
+    "funnel_top_diameter": Setting(0.120, "m", "funnel diameter at the top"),
+    "funnel_bottom_diameter": Setting(0.032, "m", "funnel exit diameter"),
+    "funnel_height": Setting(0.070, "m", "funnel height"),
+    "funnel_gap": Setting(0.010, "m", "funnel top below the box floor"),
+    "funnel_offset": Setting(0.030, "m", "funnel axis beyond the end wall (x)", lo=None),
+    "disk_diameter": Setting(0.062, "m", "inner diameter of the disk"),
+    "rim_height": Setting(0.020, "m", "rim height of the disk", lo=0.0, lo_open=False),
+    "drop_height": Setting(0.060, "m", "disk surface below the funnel exit"),
+    "catch_depth": Setting(0.030, "m", "catch floor below the disk (spilled seeds)"),
+    "n_seeds": Setting(5272, "-", "number of seeds poured into the box", "int", 1, 10_000_000),
+    "fill_height": Setting(None, "m", "if given: fill to this height instead of n_seeds "
+                           "(count from fill_solid_fraction)", "float?"),
+    "fill_solid_fraction": Setting(0.52, "-", "solid fraction of the settled fill (0.517 measured "
+                                   "for the default fill), used to turn "
+                                   "fill_height into a count", hi=0.74),
+    "seed_length": Setting(9.04e-3, "m", "length L of the mean seed"),
+    "seed_width": Setting(4.66e-3, "m", "width W of the mean seed"),
+    "seed_thickness": Setting(4.06e-3, "m", "thickness T of the mean seed"),
+    "seed_volume_mean": Setting(59.15e-9, "m^3", "mean seed volume (normal distribution)"),
+    "seed_volume_sd": Setting(7.69e-9, "m^3", "standard deviation of the seed volume", lo=0.0,
+                              lo_open=False),
+    "volume_truncate": Setting(3.0, "sd", "volume distribution truncated at +/- this many sd"),
+    "n_spheres": Setting(5, "-", "spheres per seed: 1 = one sphere of the model seed's volume, "
+                         ">= 2 = rigid multi-sphere seed", "int", 1, 40),
+    "keep_seed_mass": Setting(False, "-", "seed mass = density x SPEC formula volume (True) "
+                              "or x the model seed's (ellipsoid) volume (False); see seeds.py",
+                              "bool"),
+    "wall_density": Setting(1180.0, "kg/m^3", "density of the plexiglass device"),
+    "wall_shear_modulus": Setting(1.77e8, "Pa", "shear modulus of the plexiglass"),
+    # SPEC gives 0.5; the engine takes nu < 0.5; 0.499 changes E* of a seed-wall contact by < 0.1 %
+    "wall_poisson": Setting(0.499, "-", "Poisson's ratio of the plexiglass (SPEC: 0.5)", lo=0.0,
+                            hi=0.5, lo_open=False, hi_open=True),
+    "rolling_model": Setting("constant_torque", "-", "rolling-friction law (SPEC: constant "
+                             "directional torque)", "choice",
+                             choices=("constant_torque", "cdt", "epsd", "none")),
+    "count_scale": Setting(1.0, "-", "fidelity: fraction of the seed count simulated (the box "
+                           "width is scaled with it so the fill height is kept)", hi=1.0),
+    "shear_modulus_scale": Setting(1.0, "-", "fidelity: factor on the seed shear modulus "
+                                   "(< 1: softer seeds, larger time step)", hi=1.0),
+    "time_step_fraction": Setting(0.2, "-", "fidelity: time step as a fraction of the Rayleigh "
+                                  "time of the smallest element", hi=1.0),
+    "settle_speed": Setting(0.005, "m/s", "settled/stopped when the kinetic energy is below that "
+                            "of every seed moving at this speed (two checks in a row)"),
+    "check_interval": Setting(0.01, "s", "interval of the settling checks"),
+    "fill_time_cap": Setting(1.0, "s", "longest simulated time for the fill to settle"),
+    "min_flow_time": Setting(0.2, "s", "the flow is not checked for a stop before this time "
+                             "after the pull"),
+    "flow_time_cap": Setting(4.0, "s", "longest simulated time from the pull to the end"),
+    "pour_solid_fraction": Setting(0.2, "-", "solid fraction of the loose column the seeds "
+                                   "start from", hi=0.4),
+    "pixel_size": Setting(2.5e-4, "m", "pixel size of the rendered side views"),
+    "azimuths": Setting((0.0, 45.0, 90.0, 135.0), "deg", "viewing directions of the disk pile",
+                        "floats", -360.0, 360.0, False, False),
+    "apex_exclude": Setting(0.15, "-", "fraction of each flank's width left out at the apex "
+                            "(crest)", lo=0.0, hi=0.5, lo_open=False, hi_open=True),
+    "toe_exclude": Setting(0.15, "-", "fraction of each flank's width left out at the toe",
+                           lo=0.0, hi=0.5, lo_open=False, hi_open=True),
+    "crest_level": Setting(0.95, "-", "box slope: the crest is the last column within this "
+                           "fraction of the fill height", hi=1.0),
+    "threads": Setting(1, "-", "Numba threads of the run (1: runs go in parallel processes, "
+                       "and OpenMP threads spin on a shared machine; None: Numba's default)",
+                       "int?", 1, 256),
+}
+SETTINGS.update(contact_setting_specs(_CONTACT_DEFAULTS))
+
+PRESETS: dict[str, dict] = {
+    "full": {},
+    "reduced": {"n_spheres": 3, "count_scale": 0.5, "shear_modulus_scale": 0.1,
+                "time_step_fraction": 0.3, "pixel_size": 3.0e-4},
+}
+
+MAX_SOLID_FRACTION = 0.64
+
+
+class SeedBox:
+    """Seed-box repose and funnel/disk accumulation test (Study B); see the module docstring.
+
+    ``SeedBox(fidelity="full", **settings)``: every entry of :data:`SETTINGS` (SI units);
+    ``fidelity="reduced"`` starts from :data:`PRESETS["reduced"]`.  Bad values raise
+    :class:`dem.DemInputError` naming the setting and its allowed range.  ``run(params,
+    seed)`` takes the parameters in :attr:`parameters` (SI) and returns a :class:`LabResult`.
+    """
+
+    name = "seed_box"
+    parameters = tuple(_CONTACT_DEFAULTS)
+    responses = ("repose_angle", "repose_angle_se", "accumulation_angle", "accumulation_angle_sd")
+    response_units = {"repose_angle": "deg", "repose_angle_se": "deg", "accumulation_angle": "deg",
+                      "accumulation_angle_sd": "deg"}
+
+    def __init__(self, fidelity: str = "full", **settings):
+        self.fidelity = fidelity
+        self.settings = resolve_settings(self.name, SETTINGS, PRESETS, fidelity, settings)
+        s = self.settings
+        self.seed_model = SeedModel(s["seed_length"], s["seed_width"], s["seed_thickness"],
+                                    s["seed_volume_mean"], s["seed_volume_sd"], s["n_spheres"],
+                                    s["volume_truncate"], s["keep_seed_mass"]).validate(self.name)
+        big = self.seed_model.largest_length
+        self._check_geometry(big)
+        self.n_seeds = self._seed_count()
+
+    def _err(self, name, why, rng):
+        raise DemInputError(f"{self.name}: {name} = {self.settings[name]!r} {why}; allowed range {rng}")
+
+    def _check_geometry(self, big):
+        s = self.settings
+        for k in ("box_length", "box_width", "box_height", "disk_diameter", "funnel_bottom_diameter"):
+            if not s[k] > big:
+                self._err(k, f"m is not larger than the largest seed (length {big:.4g} m)",
+                          f"({big:.4g}, inf) m")
+        if not big < s["outlet_height"] < s["box_height"]:
+            self._err("outlet_height", "m must let the largest seed through and stay below the "
+                      "box top", f"({big:.4g}, {s['box_height']:g}) m")
+        if not s["funnel_top_diameter"] > s["funnel_bottom_diameter"]:
+            self._err("funnel_top_diameter", "m must exceed funnel_bottom_diameter",
+                      f"({s['funnel_bottom_diameter']:g}, inf) m")
+        # the funnel's top circle must cover the outlet's footprint (x = L - outlet depth .. L)
+        need = math.hypot(s["funnel_offset"], 0.5 * s["box_width"])
+        if not 0.5 * s["funnel_top_diameter"] >= need:
+            self._err("funnel_top_diameter", "m does not cover the outlet (box width, "
+                      "funnel_offset)", f"[{2 * need:.4g}, inf) m")
+        if not s["drop_height"] > s["rim_height"]:
+            self._err("drop_height", "m must be above the rim", f"({s['rim_height']:g}, inf) m")
+
+    def _seed_count(self) -> int:
+        s = self.settings
+        vmean = self.seed_model.template(self.name).volume      # solid volume of the mean seed
+        box_area = s["box_length"] * s["box_width"]
+        if s["fill_height"] is not None:
+            if not s["fill_height"] < s["box_height"]:
+                self._err("fill_height", "m is not below the box top", f"(0, {s['box_height']:g}) m")
+            n = int(round(s["fill_height"] * box_area * s["fill_solid_fraction"] / vmean))
+        else:
+            n = s["n_seeds"]
+        n_max = int(MAX_SOLID_FRACTION * box_area * s["box_height"] / vmean)
+        if n > n_max:
+            raise DemInputError(
+                f"{self.name}: n_seeds = {n} does not fit in the box ({s['box_length']:g} x "
+                f"{s['box_width']:g} x {s['box_height']:g} m) even at a solid fraction of "
+                f"{MAX_SOLID_FRACTION}; allowed range [1, {n_max}]")
+        return max(1, int(round(n * s["count_scale"])))
+
+    def settings_table(self) -> list[tuple]:
+        """(name, default, reduced, unit, meaning) of every setting."""
+        return settings_table(SETTINGS, PRESETS)
+
+    def __repr__(self):
+        return f"SeedBox(fidelity={self.fidelity!r})"
+
+    # ------------------------------------------------------------------ geometry
+    def _walls(self, sim, wall, width, z_wall):
+        """Box (with the baffle), funnel, disk and catch floor; returns (baffle, layout)."""
+        s = self.settings
+        L, Wd, ho = s["box_length"], width, s["outlet_height"]
+        Rect = dem.Rectangle
+        sim.add_wall(Rect(center=(0.5 * L, 0, 0), normal=(0, 0, 1), u=(1, 0, 0), length_u=L,
+                          length_v=Wd), wall, name="box_floor")
+        sim.add_wall(Rect(center=(0, 0, 0.5 * z_wall), normal=(1, 0, 0), u=(0, 1, 0),
+                          length_u=Wd, length_v=z_wall), wall, name="box_back")
+        for side, y in (("left", -0.5 * Wd), ("right", 0.5 * Wd)):
+            sim.add_wall(Rect(center=(0.5 * L, y, 0.5 * z_wall), normal=(0, 1, 0), u=(1, 0, 0),
+                              length_u=L, length_v=z_wall), wall, name=f"box_{side}")
+        sim.add_wall(Rect(center=(L, 0, 0.5 * (ho + z_wall)), normal=(1, 0, 0), u=(0, 1, 0),
+                          length_u=Wd, length_v=z_wall - ho), wall, name="box_front")
+        baffle = sim.add_wall(Rect(center=(L, 0, 0.5 * ho), normal=(1, 0, 0), u=(0, 1, 0),
+                                   length_u=Wd, length_v=ho), wall, name="baffle")
+        xf = L + s["funnel_offset"]
+        z_ftop = -s["funnel_gap"]
+        z_fbot = z_ftop - s["funnel_height"]
+        sim.add_wall(dem.Cone(radius_bottom=0.5 * s["funnel_bottom_diameter"],
+                              radius_top=0.5 * s["funnel_top_diameter"], height=s["funnel_height"],
+                              base=(xf, 0.0, z_fbot)), wall, name="funnel")
+        z_disk = z_fbot - s["drop_height"]
+        sim.add_wall(dem.Disk(radius=0.5 * s["disk_diameter"], center=(xf, 0.0, z_disk),
+                              rim_height=s["rim_height"]), wall, name="disk")
+        sim.add_wall(dem.Plane(point=(0, 0, z_disk - s["catch_depth"]), normal=(0, 0, 1)), wall,
+                     name="catch_floor")
+        return baffle, {"funnel_x": xf, "funnel_bottom_z": z_fbot, "disk_z": z_disk}
+
+    # ------------------------------------------------------------------ run
+    def run(self, params: dict | None = None, seed: int = 0) -> LabResult:
+        """One virtual test: parameters in (SI), repose and accumulation angles out (deg)."""
+        t_wall = time.perf_counter()
+        given = check_params(params, self.parameters, self.name)
+        s = dict(self.settings)
+        for k, v in given.items():
+            s[k] = SETTINGS[k].check(self.name, k, v)
+        seeds = sub_seeds(seed, 3)
+        model = self.seed_model
+        template = model.template(self.name)
+        n = self.n_seeds
+        L = s["box_length"]
+        width = s["box_width"] * s["count_scale"]
+        if not width > model.largest_length:
+            raise DemInputError(
+                f"{self.name}: count_scale = {s['count_scale']!r} narrows the box to {width:.4g} m, "
+                f"not wider than the largest seed ({model.largest_length:.4g} m); allowed range "
+                f"({model.largest_length / s['box_width']:.3g}, 1]")
+
+        sim = dem.Simulation(gravity=(0.0, 0.0, -9.81), threads=s["threads"])
+        seed_mat = sim.add_material("seed", density=s["seed_density"],
+                                    shear_modulus=s["seed_shear_modulus"] * s["shear_modulus_scale"],
+                                    poisson=s["seed_poisson"])
+        wall = sim.add_material("plexiglass", density=s["wall_density"],
+                                shear_modulus=s["wall_shear_modulus"], poisson=s["wall_poisson"])
+        sim.set_interaction(seed_mat, seed_mat, restitution=s["restitution_seed_seed"],
+                            friction=s["friction_seed_seed"],
+                            rolling_friction=s["rolling_friction_seed_seed"],
+                            rolling_model=s["rolling_model"])
+        sim.set_interaction(seed_mat, wall, restitution=s["restitution_seed_wall"],
+                            friction=s["friction_seed_wall"],
+                            rolling_friction=s["rolling_friction_seed_wall"])
+
+        scales = draw_scales(model, n, seeds[0])
+        quats = draw_orientations(n, seeds[1])
+        centres, z_top = pour_column(template, scales, quats, "box",
+                                     (0.0, -0.5 * width, L, 0.5 * width), 0.0, seeds[2],
+                                     s["pour_solid_fraction"], self.name)
+        n_elem = add_seeds(sim, seed_mat, template, centres, quats, scales, model.keep_seed_mass)
+        z_wall = max(s["box_height"], z_top + 0.01)
+        baffle, lay = self._walls(sim, wall, width, z_wall)
+        dt = sim.set_time_step(s["time_step_fraction"])
+        settle = dict(rms_speed=s["settle_speed"], check_every=s["check_interval"])
+
+        # fill
+        fill_settled = sim.run_until_settled(max_time=s["fill_time_cap"], **settle)
+        t_fill = sim.time
+        P, Rr = sim.positions, sim.radii
+        fill_height = _surface_height(P, Rr, L, width, s["pixel_size"])
+        if float(np.max(P[:, 2] + Rr)) > s["box_height"]:
+            raise DemInputError(
+                f"{self.name}: n_seeds = {n} does not fit: the settled fill reaches "
+                f"{float(np.max(P[:, 2] + Rr)):.4g} m, above box_height = {s['box_height']:g} m")
+        fill_solid_fraction = float(template.volume * np.sum(scales ** 3)
+                                    / (L * width * fill_height))
+
+        # pull the baffle; run until the flow has stopped
+        baffle.remove_at(sim.time)
+        flow_stopped = sim.run_until_settled(max_time=s["flow_time_cap"], min_time=s["min_flow_time"],
+                                             **settle)
+        t_flow = sim.time - t_fill
+
+        # measure
+        P, Rr = sim.positions, sim.radii
+        in_box = ((P[:, 0] >= 0) & (P[:, 0] <= L) & (np.abs(P[:, 1]) <= 0.5 * width)
+                  & (P[:, 2] >= 0))
+        try:
+            repose = measure_pile_angle(P[in_box], Rr[in_box], pixel_size=s["pixel_size"],
+                                        azimuths=(90.0,), axis_center=(0.0, 0.0), kind="slope",
+                                        apex_exclude=s["apex_exclude"],
+                                        toe_exclude=s["toe_exclude"],
+                                        crest_level=s["crest_level"], floor_z=0.0)
+        except ValueError as exc:
+            raise RuntimeError(f"{self.name}: the slope left in the box could not be measured "
+                               f"({exc})") from None
+        rim_top = lay["disk_z"] + s["rim_height"]
+        rho = np.hypot(P[:, 0] - lay["funnel_x"], P[:, 1])
+        on_disk = ((rho <= 0.5 * s["disk_diameter"] + 2.0 * Rr) & (P[:, 2] + Rr > rim_top)
+                   & (P[:, 2] < lay["funnel_bottom_z"]))
+        if on_disk.sum() < 5:
+            raise RuntimeError(f"{self.name}: no pile above the disk's rim ({int(on_disk.sum())} "
+                               "spheres); too few seeds ran out of the box to fill the disk")
+        try:
+            accum = measure_pile_angle(P[on_disk], Rr[on_disk], pixel_size=s["pixel_size"],
+                                       azimuths=s["azimuths"], axis_center=(lay["funnel_x"], 0.0),
+                                       apex_exclude=s["apex_exclude"],
+                                       toe_exclude=s["toe_exclude"], floor_z=rim_top, kind="cone")
+        except ValueError as exc:
+            raise RuntimeError(f"{self.name}: the pile on the disk could not be measured ({exc}); "
+                               f"{int(on_disk.sum())} spheres above the rim") from None
+
+        k = n_elem // n
+        seed_of = np.repeat(np.arange(n), k)
+        def count(mask):
+            return float(np.unique(seed_of[mask]).size)
+        below_disk = P[:, 2] < lay["disk_z"]
+        in_funnel = (P[:, 2] < -s["funnel_gap"] + 1e-9) & (P[:, 2] >= lay["funnel_bottom_z"])
+        disk_region = (rho <= 0.5 * s["disk_diameter"]) & (P[:, 2] >= lay["disk_z"]) & \
+            (P[:, 2] < lay["funnel_bottom_z"])
+        steps = sim.stats.steps
+        info = {
+            "sim_time": sim.time, "steps": float(steps), "time_step": dt,
+            "wall_seconds": time.perf_counter() - t_wall,
+            "engine_seconds": sim.stats.wall_seconds, "list_rebuilds": float(sim.stats.rebuilds),
+            "sphere_steps_per_second": n_elem * steps / max(sim.stats.wall_seconds, 1e-12),
+            "n_seeds": float(n), "n_spheres_total": float(n_elem), "spheres_per_seed": float(k),
+            "box_width_simulated": width, "pour_column_top": z_top,
+            "fill_time": t_fill, "fill_settled": float(fill_settled), "fill_height": fill_height,
+            "fill_solid_fraction": fill_solid_fraction,
+            "flow_time": t_flow, "flow_stopped": float(flow_stopped),
+            "seeds_in_box": count(in_box), "seeds_in_funnel": count(in_funnel),
+            "seeds_on_disk": count(disk_region), "seeds_spilled": count(below_disk),
+            "accumulation_pile_height": float(np.mean([v.height for v in accum.views])),
+            "seed": float(seed),
+        }
+        snapshot = {"positions": P, "radii": Rr, "velocities": sim.velocities,
+                    "body": body_index(sim, n, n_elem)}
+        return LabResult(
+            responses={"repose_angle": float(repose.angle), "repose_angle_se": float(repose.sd),
+                       "accumulation_angle": float(accum.angle),
+                       "accumulation_angle_sd": float(accum.sd)},
+            snapshot=snapshot,
+            images={"repose_angle": angle_figure_png(repose),
+                    "accumulation_angle": angle_figure_png(accum)},
+            info=info)
+
+
+def _surface_height(P, R, length, width, px) -> float:
+    """Median height of the upper boundary of the box fill seen along y (m)."""
+    sel = (P[:, 0] >= 0) & (P[:, 0] <= length) & (np.abs(P[:, 1]) <= 0.5 * width)
+    img, s0, h_top = render_silhouette(P[sel, 0], P[sel, 2], R[sel], px, floor_z=0.0)
+    top = upper_boundary(img)
+    h = h_top - (top[top >= 0] + 0.5) * px
+    return float(np.median(h))

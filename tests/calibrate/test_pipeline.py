@@ -1,0 +1,192 @@
+"""`calibrate run` end to end on the cheap drop test: every stage, resume without repeating
+a run, SIGKILL mid-stage then resume to the same results, a Dask cluster giving the same
+results as local processes."""
+import json
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+from calibrate.cli import main
+from calibrate.pipeline import run_study
+from calibrate.store import ResultStore
+from calibrate.study import load_study
+
+ROOT = Path(__file__).resolve().parents[2]
+EXAMPLE = ROOT / "studies" / "drop_restitution.yaml"
+
+
+def full_study(path: Path, output: Path, **changes) -> Path:
+    """The example drop study with every stage: PB screening on three parameters, steepest
+    ascent toward the lab restitution, CCD on the path's ranges, NSGA-II, verification."""
+    doc = yaml.safe_load(EXAMPLE.read_text())
+    doc["output"] = str(output)
+    doc["parameters"].append({"name": "mur_sw", "symbol": "C", "maps_to": "rolling_friction_seed_wall",
+                              "unit": "-", "low": 0.1, "high": 0.3})
+    doc.pop("fixed", None)
+    doc["stages"] = {
+        "screening": {"runs": 12, "factors": ["e_sw", "mu_sw", "mur_sw"], "alpha": 0.05},
+        "steepest_ascent": {"factors": "significant", "direction": "screening", "steps": 4,
+                            "key_step": 0.5, "response": "restitution", "sense": "toward_target"},
+        "response_surface": {"design": "ccd", "factors": "significant", "alpha": "rotatable",
+                             "center": 3, "ranges": "steepest_ascent"},
+        "surrogate": {"kind": "quadratic", "model": "full"},
+        "optimisation": {"objectives": [{"response": "restitution", "kind": "relative_error"}],
+                         "population": 40, "generations": 40, "seed": 3, "compromise": "minimax"},
+        "verification": {"replicates": 3, "alpha": 0.05, "test": "welch"},
+    }
+    doc.update(changes)
+    path.write_text(yaml.safe_dump(doc, sort_keys=False))
+    return path
+
+
+@pytest.fixture(scope="module")
+def warm():
+    from dem.labtests.drop import DropTest
+    DropTest().run({}, seed=0)
+
+
+def _summary(out):
+    ch = out.optimisation.chosen
+    v = out.verification[0].table
+    return ({f: round(float(ch[f]), 12) for f in out.rsm_factors},
+            {r: round(float(v.loc[r, "mean"]), 12) for r in v.index})
+
+
+def test_every_stage_then_resume_repeats_nothing(tmp_path, warm):
+    study = load_study(full_study(tmp_path / "s.yaml", tmp_path / "out", runner={"workers": 2}))
+    out = run_study(study, progress="quiet")
+    # screening found the restitution, the path bracketed the lab value, the CCD ran on it
+    eff = out.analysis["screening"]["restitution"]["effects"]
+    assert "e_sw" in out.significant and max(eff, key=lambda f: abs(eff[f]["effect"])) == "e_sw"
+    lo, hi = out.rsm_ranges["e_sw"]
+    assert lo <= 0.46 <= hi                          # the path's steps bracket the target
+    k = len(out.significant)
+    assert len(out.tables["response_surface"]) == 2 ** k + 2 * k + 3      # CCD, 3 centre runs
+    chosen, verified = _summary(out)
+    assert abs(out.verification[0].table.loc["restitution", "mean"] - 0.46) < 0.01
+    assert bool(out.verification[0].table.loc["restitution", "passed"])
+    html = (tmp_path / "out" / "report.html").read_text()
+    for title in ("Screening", "Steepest ascent", "Response surface", "Optimisation (NSGA-II)",
+                  "Verification", "Time per stage"):
+        assert f">{title}</h2>" in html
+    assert html.count("data:image/png;base64,") >= 4
+    # the same command again: nothing is re-run, the results are the same
+    with ResultStore(tmp_path / "out", mode="r") as store:
+        before = {st: sorted(store.completed(st)) for st in store.stages()}
+        mtimes = {p: p.stat().st_mtime_ns for p in (tmp_path / "out" / "runs").rglob("*.h5")}
+    again = run_study(study, progress="quiet")
+    assert _summary(again) == (chosen, verified)
+    with ResultStore(tmp_path / "out", mode="r") as store:
+        assert {st: sorted(store.completed(st)) for st in store.stages()} == before
+    assert {p: p.stat().st_mtime_ns for p in (tmp_path / "out" / "runs").rglob("*.h5")} == mtimes
+    # the report can be rebuilt alone
+    html = (tmp_path / "out" / "report.html").read_text()
+    (tmp_path / "out" / "report.html").unlink()
+    assert main(["report", str(tmp_path / "out")]) == 0
+    assert (tmp_path / "out" / "report.html").read_text() == html
+
+
+def test_sigkill_mid_stage_then_resume_gives_the_uninterrupted_results(tmp_path, warm):
+    import psutil
+
+    slow = {"time_step_fraction": 2e-4}        # about a second per run: time to kill
+    ref_file = full_study(tmp_path / "ref.yaml", tmp_path / "ref", runner={"workers": 2}, fidelity=slow)
+    doc = yaml.safe_load(ref_file.read_text())
+    doc["stages"]["screening"] = {"skip": True}
+    doc["stages"]["steepest_ascent"] = {"skip": True}
+    doc["stages"]["response_surface"] = {"design": "ccd", "factors": ["e_sw", "mu_sw"],
+                                         "alpha": "rotatable", "center": 3}
+    ref_file.write_text(yaml.safe_dump(doc, sort_keys=False))
+    doc["output"] = str(tmp_path / "killed")
+    killed_file = tmp_path / "killed.yaml"
+    killed_file.write_text(yaml.safe_dump(doc, sort_keys=False))
+
+    p = subprocess.Popen([sys.executable, "-m", "calibrate.cli", "run", str(killed_file),
+                          "--progress", "json"], cwd=ROOT, stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True)
+    kids = []
+    try:
+        runs = 0
+        for line in p.stdout:
+            ev = json.loads(line)
+            kids = psutil.Process(p.pid).children(recursive=True) or kids
+            runs += ev.get("event") == "run"
+            if runs >= 3:
+                break
+        os.kill(p.pid, signal.SIGKILL)
+        p.wait(timeout=30)
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait()
+    gone, alive = psutil.wait_procs(kids, timeout=30)
+    for k in alive:
+        k.kill()
+    stored = list((tmp_path / "killed" / "runs" / "response_surface").glob("*.h5"))
+    assert 3 <= len(stored) < 11
+    first = {f.name: f.stat().st_mtime_ns for f in stored}
+    resumed = run_study(load_study(killed_file), progress="quiet")
+    # no stored run was redone, none lost
+    for f in (tmp_path / "killed" / "runs" / "response_surface").glob("*.h5"):
+        if f.name in first:
+            assert f.stat().st_mtime_ns == first[f.name]
+    assert len(list((tmp_path / "killed" / "runs" / "response_surface").glob("*.h5"))) == 11
+    reference = run_study(load_study(ref_file), progress="quiet")
+    assert _summary(resumed) == _summary(reference)
+
+
+def test_a_dask_cluster_gives_the_same_results_as_local_processes(tmp_path, warm):
+    from dask.distributed import Client, LocalCluster
+
+    local = run_study(load_study(full_study(tmp_path / "a.yaml", tmp_path / "local",
+                                            runner={"workers": 2})), progress="quiet")
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                      dashboard_address=None) as cluster, Client(cluster) as client:
+        dask = run_study(load_study(full_study(tmp_path / "b.yaml", tmp_path / "dask")),
+                         client=client, progress="quiet")
+    assert _summary(dask) == _summary(local)
+    assert out_tables_equal(local, dask)
+
+
+def out_tables_equal(a, b) -> bool:
+    for stage in ("screening", "steepest_ascent", "response_surface", "verification"):
+        ta, tb = a.tables[stage], b.tables[stage]
+        if not ta["restitution"].round(12).tolist() == tb["restitution"].round(12).tolist():
+            return False
+    return True
+
+
+def test_a_data_only_study_needs_no_dem(tmp_path):
+    """Study A's published BBD table from CSV: surrogate, target matching, no lab test."""
+    data = ROOT / "studies" / "data" / "studyA_bbd_angle.csv"
+    doc = {
+        "name": "Study A BBD from CSV", "seed": 1, "output": str(tmp_path / "out"),
+        "measurements": {"angle": {"mean": 24.92, "sd": 0.5, "n": 5}},
+        "labtest": {"responses": ["angle"]},
+        "parameters": [{"name": "A", "low": 0.2, "high": 0.3, "unit": "-"},
+                       {"name": "B", "low": 0.3, "high": 0.4, "unit": "-"},
+                       {"name": "F", "low": 4e6, "high": 6e6, "unit": "Pa"}],
+        "stages": {"response_surface": {"design": "bbd", "factors": ["A", "B", "F"], "center": 3,
+                                        "data": str(data)},
+                   "surrogate": {"kind": "quadratic", "model": "full"},
+                   "optimisation": {"objectives": [{"response": "angle", "kind": "relative_error"}],
+                                    "population": 60, "generations": 60, "seed": 1,
+                                    "bounds": {"A": [0.2, 0.25], "B": [0.35, 0.4], "F": 5e6}}},
+    }
+    f = tmp_path / "csv.yaml"
+    f.write_text(yaml.safe_dump(doc, sort_keys=False))
+    try:
+        study = load_study(f)
+    except Exception as e:          # the schema may require other keys: say which
+        pytest.fail(f"data-only study rejected: {e}")
+    out = run_study(study, progress="quiet")
+    r2 = out.analysis["response_surface"]["angle"]["r2"]
+    assert r2 == pytest.approx(0.9961, abs=1e-4)
+    ch = out.optimisation.chosen
+    assert 0.2 <= ch["A"] <= 0.25 and 0.35 <= ch["B"] <= 0.4
+    assert abs(float(ch["angle"]) - 24.92) < 1e-2
