@@ -143,30 +143,39 @@ def body_update(mode, dt, gravity, bfirst, bpos, bvel, bang, bquat, bmass, biner
         R = quat_to_matrix(bquat[b, 0], bquat[b, 1], bquat[b, 2], bquat[b, 3])
         wx, wy, wz = _omega(R, bang[b, 0], bang[b, 1], bang[b, 2],
                             binert[b, 0], binert[b, 1], binert[b, 2])
-        dmax2 = 0.0
-        for i in range(bfirst[b], bfirst[b + 1]):
-            a0, a1, a2 = rel[i, 0], rel[i, 1], rel[i, 2]
-            rx = R[0] * a0 + R[1] * a1 + R[2] * a2
-            ry = R[3] * a0 + R[4] * a1 + R[5] * a2
-            rz = R[6] * a0 + R[7] * a1 + R[8] * a2
-            if moved:
-                pos[i, 0] = bpos[b, 0] + rx
-                pos[i, 1] = bpos[b, 1] + ry
-                pos[i, 2] = bpos[b, 2] + rz
-                ex = pos[i, 0] - pos_build[i, 0]
-                ey = pos[i, 1] - pos_build[i, 1]
-                ez = pos[i, 2] - pos_build[i, 2]
-                d2 = ex * ex + ey * ey + ez * ez
-                if d2 > dmax2:
-                    dmax2 = d2
-            vel[i, 0] = bvel[b, 0] + wy * rz - wz * ry
-            vel[i, 1] = bvel[b, 1] + wz * rx - wx * rz
-            vel[i, 2] = bvel[b, 2] + wx * ry - wy * rx
-            omg[i, 0] = wx
-            omg[i, 1] = wy
-            omg[i, 2] = wz
+        dmax2 = _move_members(b, moved, bfirst, bpos, bvel, R, wx, wy, wz, rel, pos, vel, omg,
+                              pos_build)
         if moved:
             bmaxdisp[b] = dmax2
+
+
+@njit(inline="always")
+def _move_members(b, moved, bfirst, bpos, bvel, R, wx, wy, wz, rel, pos, vel, omg, pos_build):
+    """Members of body b follow it: x = X + R r (if moved), v = V + w x (R r), w; returns
+    the largest member displacement^2 since the last list build (0 if not moved)."""
+    dmax2 = 0.0
+    for i in range(bfirst[b], bfirst[b + 1]):
+        a0, a1, a2 = rel[i, 0], rel[i, 1], rel[i, 2]
+        rx = R[0] * a0 + R[1] * a1 + R[2] * a2
+        ry = R[3] * a0 + R[4] * a1 + R[5] * a2
+        rz = R[6] * a0 + R[7] * a1 + R[8] * a2
+        if moved:
+            pos[i, 0] = bpos[b, 0] + rx
+            pos[i, 1] = bpos[b, 1] + ry
+            pos[i, 2] = bpos[b, 2] + rz
+            ex = pos[i, 0] - pos_build[i, 0]
+            ey = pos[i, 1] - pos_build[i, 1]
+            ez = pos[i, 2] - pos_build[i, 2]
+            d2 = ex * ex + ey * ey + ez * ez
+            if d2 > dmax2:
+                dmax2 = d2
+        vel[i, 0] = bvel[b, 0] + wy * rz - wz * ry
+        vel[i, 1] = bvel[b, 1] + wz * rx - wx * rz
+        vel[i, 2] = bvel[b, 2] + wx * ry - wy * rx
+        omg[i, 0] = wx
+        omg[i, 1] = wy
+        omg[i, 2] = wz
+    return dmax2
 
 
 @njit(cache=True, error_model="numpy")
@@ -176,20 +185,7 @@ def place_members(bfirst, bpos, bvel, bang, bquat, binert, rel, pos, vel, omg):
         R = quat_to_matrix(bquat[b, 0], bquat[b, 1], bquat[b, 2], bquat[b, 3])
         wx, wy, wz = _omega(R, bang[b, 0], bang[b, 1], bang[b, 2],
                             binert[b, 0], binert[b, 1], binert[b, 2])
-        for i in range(bfirst[b], bfirst[b + 1]):
-            a0, a1, a2 = rel[i, 0], rel[i, 1], rel[i, 2]
-            rx = R[0] * a0 + R[1] * a1 + R[2] * a2
-            ry = R[3] * a0 + R[4] * a1 + R[5] * a2
-            rz = R[6] * a0 + R[7] * a1 + R[8] * a2
-            pos[i, 0] = bpos[b, 0] + rx
-            pos[i, 1] = bpos[b, 1] + ry
-            pos[i, 2] = bpos[b, 2] + rz
-            vel[i, 0] = bvel[b, 0] + wy * rz - wz * ry
-            vel[i, 1] = bvel[b, 1] + wz * rx - wx * rz
-            vel[i, 2] = bvel[b, 2] + wx * ry - wy * rx
-            omg[i, 0] = wx
-            omg[i, 1] = wy
-            omg[i, 2] = wz
+        _move_members(b, True, bfirst, bpos, bvel, R, wx, wy, wz, rel, pos, vel, omg, pos)
 
 
 @njit(cache=True, error_model="numpy")
