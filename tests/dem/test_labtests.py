@@ -11,7 +11,7 @@ import pytest
 import dem
 from dem.labtests import CylinderLift, SeedBox
 
-# rigid multi-sphere seeds (the cheapest connected template of both studies' axes)
+# rigid multi-sphere seeds, as the reduced presets use them
 SPHERES = 3
 
 FRICTIONLESS = {"friction_seed_seed": 0.0, "rolling_friction_seed_seed": 0.0,
