@@ -10,12 +10,16 @@ of the engine, the responses, and the target it is held to on the 2-core machine
 * either test at fidelity="reduced": < 20 s
 
 A warm-up run of a tiny configuration of each test loads (or compiles) the kernels first,
-so no case pays for compilation.  The machine is shared: run it when it is quiet, and
-compare figures from the same run only.
+so no case pays for compilation (the seed-box warm-up is too small to build a pile and says
+so; it only loads the kernels).  The machine is shared: run it when it is quiet, and compare
+figures from the same run only.  ``--threads 2`` uses both cores; on a busy machine use
+``--threads 1`` (OpenMP threads spin: the reduced cylinder lift took 109 s on 2 threads
+against 10 s on 1 thread under a load average of 4).
 
 Command lines (from the repository root)::
 
-    .venv/bin/python benchmarks/bench_labtests.py                       # reduced, then full (~10 min)
+    .venv/bin/python benchmarks/bench_labtests.py                       # reduced, then full (~45 min,
+                                                                        # most of it Study B full)
     .venv/bin/python benchmarks/bench_labtests.py --fidelity reduced    # the quickstart cases only
     .venv/bin/python benchmarks/bench_labtests.py --tests cylinder_lift --fidelity full --threads 2
 """
