@@ -44,8 +44,10 @@ def pair_forces(pos, vel, omg, rad, mass, mat, start, nbr, hist, hroll, chunks, 
     the touching pairs into cidx/crow (half of the list entries touch, at random, so a
     branch on it would be mispredicted every other entry), then the contact laws in one
     flat loop over the touching pairs (measured faster than a loop per row, whose short
-    random trip counts cost more than they save).  cidx, crow (M,) int64 and cgeo (M, 4)
-    (the sweep's dx, dy, dz, d^2, reused by the contact laws) are scratch.
+    random trip counts cost more than they save).  cidx, crow (M,) int32 and cgeo (M, 4)
+    (the sweep's dx, dy, dz, d^2, reused by the contact laws) are scratch.  (Recomputing
+    the geometry in the contact loop instead of cgeo, and a per-entry "touched" byte
+    instead of reading the history for stale contacts, both measured slower.)
     """
     nchunk = chunks.shape[0] - 1
     has_hroll = hroll.shape[0] > 0
@@ -158,6 +160,10 @@ def particle_update(mode, pos, vel, omg, rad, mass, inertia, mat, force, torque,
     nbuf = ftbuf.shape[0]
     h = 0.5 * dt
     has_hroll = whroll.shape[0] > 0
+    kw = whist.shape[1]
+    # (N * slots, 3) views made once: a view per contact inside the loop costs reference counts
+    whist2 = whist.reshape((whist.shape[0] * kw, 3))
+    whroll2 = whroll.reshape((whroll.shape[0] * kw, 3))
     for c in prange(nchunk):
         nwall = 0
         dmax2 = 0.0
@@ -267,7 +273,8 @@ def particle_update(mode, pos, vel, omg, rad, mass, inertia, mat, force, torque,
                 nx, ny, nz = cf[a, 3], cf[a, 4], cf[a, 5]
                 dist = cf[a, 6]
                 delta = ri - dist
-                p = table[mat[i], wmat[w]]
+                pm = mat[i]
+                pw = wmat[w]
                 # wall velocity at the contact point (translation + rotation about its axis)
                 rx = qx - wstate[w, 12] - wstate[w, 0]
                 ry = qy - wstate[w, 13] - wstate[w, 1]
@@ -281,17 +288,16 @@ def particle_update(mode, pos, vel, omg, rad, mass, inertia, mat, force, torque,
                 vz = vel[i, 2] - dist * (omg[i, 0] * ny - omg[i, 1] * nx) - vwz
                 vn = vx * nx + vy * ny + vz * nz
                 vtx, vty, vtz = vx - vn * nx, vy - vn * ny, vz - vn * nz
-                fn, fn_el, kn = normal_law(delta, vn, ri, mi, p[E_EFF], p[DAMP_N])
-                hrow = whist[i]
-                ftx, fty, ftz = tangential_law(hrow, s, nx, ny, nz, vtx, vty, vtz, delta, ri, mi,
-                                               p[G_EFF], p[DAMP_T], p[MU], fn, dt)
-                if has_hroll:
-                    rrow = whroll[i]
-                else:
-                    rrow = whroll.reshape((0, 3))
+                fn, fn_el, kn = normal_law(delta, vn, ri, mi, table[pm, pw, E_EFF],
+                                           table[pm, pw, DAMP_N])
+                row = i * kw + s
+                ftx, fty, ftz = tangential_law(whist2, row, nx, ny, nz, vtx, vty, vtz, delta, ri,
+                                               mi, table[pm, pw, G_EFF], table[pm, pw, DAMP_T],
+                                               table[pm, pw, MU], fn, dt)
                 tix, tiy, tiz, tjx, tjy, tjz = rolling_law(
-                    rrow, s, nx, ny, nz, omg[i, 0], omg[i, 1], omg[i, 2], owx, owy, owz,
-                    dist, 0.0, ri, p[MU_R], p[ETA_R], 1.4 * mi * dist * dist, fn_el, kn, dt)
+                    whroll2, row, nx, ny, nz, omg[i, 0], omg[i, 1], omg[i, 2], owx, owy, owz,
+                    dist, 0.0, ri, table[pm, pw, MU_R], table[pm, pw, ETA_R],
+                    1.4 * mi * dist * dist, fn_el, kn, dt)
                 cfx = fn * nx + ftx
                 cfy = fn * ny + fty
                 cfz = fn * nz + ftz
@@ -324,12 +330,13 @@ def particle_update(mode, pos, vel, omg, rad, mass, inertia, mat, force, torque,
                     wslot[i, last] = -1
                     nslot -= 1
             wnslot[i] = nslot
-            force[i, 0] = fx
-            force[i, 1] = fy
-            force[i, 2] = fz
-            torque[i, 0] = tx
-            torque[i, 1] = ty
-            torque[i, 2] = tz
+            if mode != 2 or not free:
+                force[i, 0] = fx
+                force[i, 1] = fy
+                force[i, 2] = fz
+                torque[i, 0] = tx
+                torque[i, 1] = ty
+                torque[i, 2] = tz
             if mode == 0 or not free:
                 continue
             # ---- velocity Verlet: final half kick of this step
@@ -506,8 +513,8 @@ def advance(nsteps, t, dt, forces_valid, gravity, skin, pos, vel, omg, rad, mass
     cand_f = np.zeros((nthreads, 4 * MAX_WALL_CONTACTS, 7))
     pchunks = _particle_chunks(wstart, nthreads)
     chunks = _pair_chunks(pos, rad, start, nbr, nthreads)
-    cidx = np.empty(nbr.shape[0], np.int64)
-    crow = np.empty(nbr.shape[0], np.int64)
+    cidx = np.empty(nbr.shape[0], np.int32)
+    crow = np.empty(nbr.shape[0], np.int32)
     cgeo = np.empty((nbr.shape[0], 4))
     rebuilds = 0
     nbroken = 0
@@ -547,8 +554,8 @@ def advance(nsteps, t, dt, forces_valid, gravity, skin, pos, vel, omg, rad, mass
             bmaxdisp[:] = 0.0
             chunks = _pair_chunks(pos, rad, start, nbr, nthreads)
             pchunks = _particle_chunks(wstart, nthreads)
-            cidx = np.empty(nbr.shape[0], np.int64)
-            crow = np.empty(nbr.shape[0], np.int64)
+            cidx = np.empty(nbr.shape[0], np.int32)
+            crow = np.empty(nbr.shape[0], np.int32)
             cgeo = np.empty((nbr.shape[0], 4))
             rebuilds += 1
         # the set-up evaluation (step -1) reads the contact history without advancing it

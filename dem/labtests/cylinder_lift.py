@@ -112,6 +112,10 @@ SETTINGS: dict[str, Setting] = {
                             lo=0.0, hi=0.5, lo_open=False, hi_open=True),
     "toe_exclude": Setting(0.15, "-", "fraction of each flank's width left out at the toe",
                            lo=0.0, hi=0.5, lo_open=False, hi_open=True),
+    "skin_factor": Setting(1.0, "-", "fidelity: Verlet skin of the neighbour lists as a multiple "
+                           "of the smallest element radius (wider: fewer list rebuilds while "
+                           "seeds fall fast, more candidate pairs per step; no effect on the "
+                           "physics)", hi=10.0),
     "threads": Setting(1, "-", "Numba threads of the run (1: runs go in parallel processes, "
                        "and OpenMP threads spin on a shared machine; None: Numba's default)",
                        "int?", 1, 256),
@@ -232,6 +236,7 @@ class CylinderLift:
         sim.add_wall(dem.Plane(point=(0, 0, 0), normal=(0, 0, 1)), steel, name="plate")
         tube = sim.add_wall(dem.Cylinder(radius=R, height=max(s["cylinder_height"], z_top + 0.01),
                                          base=(0.0, 0.0, 0.0)), steel, name="cylinder")
+        sim.skin = s["skin_factor"] * float(np.min(sim.radii))
         dt = sim.set_time_step(s["time_step_fraction"])
         settle = dict(rms_speed=s["settle_speed"], check_every=s["check_interval"])
 

@@ -166,6 +166,10 @@ SETTINGS: dict[str, Setting] = {
                            lo=0.0, hi=0.5, lo_open=False, hi_open=True),
     "crest_level": Setting(0.95, "-", "box slope: the crest is the last column within this "
                            "fraction of the fill height", hi=1.0),
+    "skin_factor": Setting(1.0, "-", "fidelity: Verlet skin of the neighbour lists as a multiple "
+                           "of the smallest element radius (wider: fewer list rebuilds while "
+                           "seeds fall fast, more candidate pairs per step; no effect on the "
+                           "physics)", hi=10.0),
     "threads": Setting(1, "-", "Numba threads of the run (1: runs go in parallel processes, "
                        "and OpenMP threads spin on a shared machine; None: Numba's default)",
                        "int?", 1, 256),
@@ -327,6 +331,7 @@ class SeedBox:
         n_elem = add_seeds(sim, seed_mat, template, centres, quats, scales, model.keep_seed_mass)
         z_wall = max(s["box_height"], z_top + 0.01)
         baffle, lay = self._walls(sim, wall, width, z_wall)
+        sim.skin = s["skin_factor"] * float(np.min(sim.radii))
         dt = sim.set_time_step(s["time_step_fraction"])
         settle = dict(rms_speed=s["settle_speed"], check_every=s["check_interval"])
 

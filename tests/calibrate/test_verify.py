@@ -140,8 +140,11 @@ def test_verification_on_a_small_dem_lab_test():
     same = verify(test, point, {"angle": lab}, replicates=5, seed=11, test="welch",
                   predicted={"angle": float(vals.mean())})
     assert same.passed and same.table.loc["angle", "pred_passed"]
-    # a target far off fails: 8 deg above the pile, lab sd 0.5 deg over 10 repeats
-    far = verify(test, point, {"angle": (float(vals.mean()) + 8, 0.5, 10)}, replicates=5,
+    # a target far off fails: 8 deg, and at least 5 replicate sd, above the pile (lab sd 0.5 deg
+    # over 10 repeats); the replicates' spread depends on the machine (one gave p = 0.012 at
+    # +8 deg), so the offset follows it: Welch's t is then about 5 sqrt(5) or more
+    off = max(8.0, 5.0 * float(vals.std(ddof=1)))
+    far = verify(test, point, {"angle": (float(vals.mean()) + off, 0.5, 10)}, replicates=5,
                  seed=11, test="welch")
     assert not far.passed and far.table.loc["angle", "p"] < 0.01
     assert far.table.loc["angle", "rel_error_pct"] > 10

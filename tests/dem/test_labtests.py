@@ -31,7 +31,7 @@ def small_box(**kw):
     40 mm disk with a 10 mm rim, so that the seeds that run out build a pile on it."""
     base = dict(n_spheres=SPHERES, count_scale=0.35, fill_height=0.08, disk_diameter=0.04,
                 rim_height=0.01, shear_modulus_scale=0.1, time_step_fraction=0.3, threads=1,
-                flow_time_cap=2.5)
+                flow_time_cap=6.0)
     base.update(kw)
     return SeedBox(**base)
 
@@ -92,7 +92,9 @@ def test_seed_box_run():
     r = res.responses
     assert set(r) == {"repose_angle", "repose_angle_se", "accumulation_angle", "accumulation_angle_sd"}
     # seeds 3-8 gave repose 40.9-46.2 deg and accumulation 9.9-18.8 deg on this small disk
-    # (107-124 seeds on it); frictionless spheres spread below 5 deg
+    # (107-124 seeds on it); frictionless spheres spread below 5 deg.  The last seeds trickle
+    # out of this narrow box for a long time: seed 3 stopped at 3.8 s on one machine, after
+    # 2.5 s on another (the run ends at the stop, so the 6 s cap costs nothing more)
     assert 15.0 < r["repose_angle"] < 60.0 and 5.0 < r["accumulation_angle"] < 60.0
     info = res.info
     # the fill height asked for is reached (the count follows from fill_solid_fraction)
