@@ -18,10 +18,12 @@ against 10 s on 1 thread under a load average of 4).
 
 Command lines (from the repository root)::
 
-    .venv/bin/python benchmarks/bench_labtests.py                       # reduced, then full (~45 min,
-                                                                        # most of it Study B full)
+    .venv/bin/python benchmarks/bench_labtests.py                       # reduced, then full (~30 min,
+                                                                        # 27 of them Study B full)
     .venv/bin/python benchmarks/bench_labtests.py --fidelity reduced    # the quickstart cases only
     .venv/bin/python benchmarks/bench_labtests.py --tests cylinder_lift --fidelity full --threads 2
+    .venv/bin/python benchmarks/bench_labtests.py --tests seed_box --fidelity reduced --threads 1 \
+        --skin 0.5,1,1.5       # the Verlet skin: same responses, fewer list rebuilds
 """
 from __future__ import annotations
 
@@ -54,6 +56,8 @@ def main(argv=None):
                     help="Numba threads (default: Numba's, i.e. all cores)")
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--no-warmup", action="store_true")
+    ap.add_argument("--skin", default=None,
+                    help="skin_factor values to compare, comma separated (default: the test's)")
     args = ap.parse_args(argv)
     names = [t.strip() for t in args.tests.split(",") if t.strip()]
     fids = [f.strip() for f in args.fidelity.split(",") if f.strip()]
@@ -69,32 +73,34 @@ def main(argv=None):
             except Exception as exc:      # a warm-up that measures nothing may fail to find a pile
                 print(f"# warm-up {name}: {type(exc).__name__}: {exc}")
             print(f"# warm-up {name} (kernel load or compile): {time.perf_counter() - t0:.1f} s")
-    head = (f"{'test':<14} {'fidelity':<8} {'seeds':>6} {'sph/seed':>8} {'spheres':>7} {'dt (s)':>9} "
+    skins = [None] if args.skin is None else [float(x) for x in args.skin.split(",")]
+    head = (f"{'test':<14} {'fidelity':<8} {'skin':>4} {'seeds':>6} {'sph/seed':>8} {'spheres':>7} "
+            f"{'dt (s)':>9} "
             f"{'sim (s)':>7} {'steps':>7} {'wall (s)':>8} {'engine':>7} {'sph-steps/s':>11} "
             f"{'target':>7}  responses")
     print(head)
     print("-" * len(head))
     rows = []
-    for fid in fids:
-        for name in names:
-            test = TESTS[name](fidelity=fid, threads=threads)
-            res = test.run({}, seed=args.seed)
-            i = res.info
-            target = TARGET_S[(name, fid)]
-            ok = "ok" if i["wall_seconds"] < target else "MISS"
-            resp = ", ".join(f"{k} {v:.2f}" for k, v in res.responses.items())
-            line = (f"{name:<14} {fid:<8} {int(i['n_seeds']):>6} {int(i['spheres_per_seed']):>8} "
-                    f"{int(i['n_spheres_total']):>7} {i['time_step']:>9.3g} {i['sim_time']:>7.3f} "
-                    f"{int(i['steps']):>7} {i['wall_seconds']:>8.1f} {i['engine_seconds']:>7.1f} "
-                    f"{i['sphere_steps_per_second']:>11.3g} {ok:>4} <{target:g}s  {resp}")
-            print(line, flush=True)
-            phases = {k: v for k, v in i.items() if k.endswith("_time") and k != "sim_time"}
-            print("    phases (simulated s): " + ", ".join(f"{k} {v:.3f}" for k, v in phases.items())
-                  + "; " + ", ".join(f"{k} {i[k]:.4g}" for k in
-                                     ("fill_height", "lift_distance", "pile_height",
-                                      "seeds_on_disk", "seeds_in_box", "fill_settled",
-                                      "pile_settled", "flow_stopped") if k in i))
-            rows.append((name, fid, i["wall_seconds"], target))
+    for fid, name, skin in [(f, n, k) for f in fids for n in names for k in skins]:
+        extra = {} if skin is None else {"skin_factor": skin}
+        test = TESTS[name](fidelity=fid, threads=threads, **extra)
+        res = test.run({}, seed=args.seed)
+        i = res.info
+        target = TARGET_S[(name, fid)]
+        ok = "ok" if i["wall_seconds"] < target else "MISS"
+        resp = ", ".join(f"{k} {v:.2f}" for k, v in res.responses.items())
+        line = (f"{name:<14} {fid:<8} {test.settings['skin_factor']:>4.2g} {int(i['n_seeds']):>6} "
+                f"{int(i['spheres_per_seed']):>8} {int(i['n_spheres_total']):>7} {i['time_step']:>9.3g} {i['sim_time']:>7.3f} "
+                f"{int(i['steps']):>7} {i['wall_seconds']:>8.1f} {i['engine_seconds']:>7.1f} "
+                f"{i['sphere_steps_per_second']:>11.3g} {ok:>4} <{target:g}s  {resp}")
+        print(line, flush=True)
+        phases = {k: v for k, v in i.items() if k.endswith("_time") and k != "sim_time"}
+        print("    phases (simulated s): " + ", ".join(f"{k} {v:.3f}" for k, v in phases.items())
+              + "; " + ", ".join(f"{k} {i[k]:.4g}" for k in
+                                 ("list_rebuilds", "fill_height", "lift_distance", "pile_height",
+                                  "seeds_on_disk", "seeds_in_box", "fill_settled",
+                                  "pile_settled", "flow_stopped") if k in i))
+        rows.append((name, fid, i["wall_seconds"], target))
     print(f"# load average at the end: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     return rows
 

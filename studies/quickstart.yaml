@@ -7,11 +7,12 @@
 # errors, 3 verification runs at the compromise, t-tests, report.
 #
 # REDUCED FIDELITY (stated here and in the report): 2-sphere seeds instead of 5; a box 100 mm
-# long and 20 mm wide filled to 80 mm (about 1,000 seeds instead of 5,272); a disk of 50 mm
+# long and 20 mm wide filled to 80 mm (929 seeds instead of 5,272); a disk of 50 mm
 # with a 5 mm rim instead of 62 mm / 20 mm (so that the few seeds that run out pile up above
 # the rim); seed shear modulus x 0.02 and 30 % of the Rayleigh time as the step; the flow is
 # cut at 1.5 s.  Its angles are those of this small device, not Study B's: the study shows
 # the method end to end in minutes.  studies/coated_cottonseed_repose.yaml is the full one.
+# These settings are also the seed_box preset `fidelity: reduced` (dem/labtests/seed_box.py).
 name: quickstart - seed box, two friction parameters against two angles (reduced)
 description: >
   Reduced-fidelity calibration of the seed-seed static friction (X7) and rolling friction (X8)

@@ -178,8 +178,13 @@ SETTINGS.update(contact_setting_specs(_CONTACT_DEFAULTS))
 
 PRESETS: dict[str, dict] = {
     "full": {},
-    "reduced": {"n_spheres": 3, "count_scale": 0.5, "shear_modulus_scale": 0.1,
-                "time_step_fraction": 0.3, "pixel_size": 3.0e-4},
+    # the quickstart's device (studies/quickstart.yaml): 2-sphere seeds, a box 100 x 20 mm
+    # filled to 80 mm (about 930 seeds), a 50 mm disk with a 5 mm rim (the few seeds that run
+    # out pile up above it), seeds 50 times softer, 30 % of the Rayleigh time, the flow cut at
+    # 1.5 s: 13 s a run on one core, where full scale takes many minutes
+    "reduced": {"n_spheres": 2, "box_length": 0.100, "count_scale": 0.4, "fill_height": 0.080,
+                "disk_diameter": 0.050, "rim_height": 0.005, "shear_modulus_scale": 0.02,
+                "time_step_fraction": 0.3, "flow_time_cap": 1.5, "fill_time_cap": 0.4},
 }
 
 MAX_SOLID_FRACTION = 0.64
