@@ -75,8 +75,7 @@ def main(argv=None):
             print(f"# warm-up {name} (kernel load or compile): {time.perf_counter() - t0:.1f} s")
     skins = [None] if args.skin is None else [float(x) for x in args.skin.split(",")]
     head = (f"{'test':<14} {'fidelity':<8} {'skin':>4} {'seeds':>6} {'sph/seed':>8} {'spheres':>7} "
-            f"{'dt (s)':>9} "
-            f"{'sim (s)':>7} {'steps':>7} {'wall (s)':>8} {'engine':>7} {'sph-steps/s':>11} "
+            f"{'dt (s)':>9} {'sim (s)':>7} {'steps':>7} {'wall (s)':>8} {'engine':>7} {'sph-steps/s':>11} "
             f"{'target':>7}  responses")
     print(head)
     print("-" * len(head))
@@ -90,8 +89,9 @@ def main(argv=None):
         ok = "ok" if i["wall_seconds"] < target else "MISS"
         resp = ", ".join(f"{k} {v:.2f}" for k, v in res.responses.items())
         line = (f"{name:<14} {fid:<8} {test.settings['skin_factor']:>4.2g} {int(i['n_seeds']):>6} "
-                f"{int(i['spheres_per_seed']):>8} {int(i['n_spheres_total']):>7} {i['time_step']:>9.3g} {i['sim_time']:>7.3f} "
-                f"{int(i['steps']):>7} {i['wall_seconds']:>8.1f} {i['engine_seconds']:>7.1f} "
+                f"{int(i['spheres_per_seed']):>8} {int(i['n_spheres_total']):>7} "
+                f"{i['time_step']:>9.3g} {i['sim_time']:>7.3f} {int(i['steps']):>7} "
+                f"{i['wall_seconds']:>8.1f} {i['engine_seconds']:>7.1f} "
                 f"{i['sphere_steps_per_second']:>11.3g} {ok:>4} <{target:g}s  {resp}")
         print(line, flush=True)
         phases = {k: v for k, v in i.items() if k.endswith("_time") and k != "sim_time"}

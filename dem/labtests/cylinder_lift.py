@@ -39,6 +39,7 @@ from dem.errors import DemInputError
 from dem.labtests.base import LabResult, check_params
 from dem.labtests.measure import angle_figure_png, measure_pile_angle
 from dem.labtests.seeds import (
+    SKIN_FACTOR,
     SeedModel,
     Setting,
     add_seeds,
@@ -112,10 +113,7 @@ SETTINGS: dict[str, Setting] = {
                             lo=0.0, hi=0.5, lo_open=False, hi_open=True),
     "toe_exclude": Setting(0.15, "-", "fraction of each flank's width left out at the toe",
                            lo=0.0, hi=0.5, lo_open=False, hi_open=True),
-    "skin_factor": Setting(1.0, "-", "fidelity: Verlet skin of the neighbour lists as a multiple "
-                           "of the smallest element radius (wider: fewer list rebuilds while "
-                           "seeds fall fast, more candidate pairs per step; no effect on the "
-                           "physics)", hi=10.0),
+    "skin_factor": SKIN_FACTOR,
     "threads": Setting(1, "-", "Numba threads of the run (1: runs go in parallel processes, "
                        "and OpenMP threads spin on a shared machine; None: Numba's default)",
                        "int?", 1, 256),

@@ -72,6 +72,7 @@ from dem.labtests.measure import (
     upper_boundary,
 )
 from dem.labtests.seeds import (
+    SKIN_FACTOR,
     SeedModel,
     Setting,
     add_seeds,
@@ -166,10 +167,7 @@ SETTINGS: dict[str, Setting] = {
                            lo=0.0, hi=0.5, lo_open=False, hi_open=True),
     "crest_level": Setting(0.95, "-", "box slope: the crest is the last column within this "
                            "fraction of the fill height", hi=1.0),
-    "skin_factor": Setting(1.0, "-", "fidelity: Verlet skin of the neighbour lists as a multiple "
-                           "of the smallest element radius (wider: fewer list rebuilds while "
-                           "seeds fall fast, more candidate pairs per step; no effect on the "
-                           "physics)", hi=10.0),
+    "skin_factor": SKIN_FACTOR,
     "threads": Setting(1, "-", "Numba threads of the run (1: runs go in parallel processes, "
                        "and OpenMP threads spin on a shared machine; None: Numba's default)",
                        "int?", 1, 256),
@@ -181,7 +179,7 @@ PRESETS: dict[str, dict] = {
     # the quickstart's device (studies/quickstart.yaml): 2-sphere seeds, a box 100 x 20 mm
     # filled to 80 mm (about 930 seeds), a 50 mm disk with a 5 mm rim (the few seeds that run
     # out pile up above it), seeds 50 times softer, 30 % of the Rayleigh time, the flow cut at
-    # 1.5 s: 13 s a run on one core, where full scale takes many minutes
+    # 1.5 s: 11 s a run on one core, where full scale takes 27 minutes on two
     "reduced": {"n_spheres": 2, "box_length": 0.100, "count_scale": 0.4, "fill_height": 0.080,
                 "disk_diameter": 0.050, "rim_height": 0.005, "shear_modulus_scale": 0.02,
                 "time_step_fraction": 0.3, "flow_time_cap": 1.5, "fill_time_cap": 0.4},

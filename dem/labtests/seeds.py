@@ -503,3 +503,11 @@ def contact_setting_specs(defaults: dict) -> dict:
     }
     return {k: Setting(defaults[k], u, m, "float", lo, hi, lo_open, hi_open)
             for k, (u, m, lo, hi, lo_open, hi_open) in lim.items()}
+
+
+# The Verlet skin of the lab tests' neighbour lists (the engine's own default is 0.5 x the
+# smallest radius): 1.0 cut the list rebuilds of the quickstart's seed box from 4,029 to
+# 2,171 and its run from 13.3 to 11.0 s with the same responses (bench_labtests.py --skin).
+SKIN_FACTOR = Setting(1.0, "-", "fidelity: Verlet skin of the neighbour lists as a multiple of "
+                      "the smallest element radius (wider: fewer list rebuilds while seeds fall "
+                      "fast, more candidate pairs per step; no effect on the physics)", hi=10.0)
