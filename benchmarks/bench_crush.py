@@ -6,11 +6,15 @@ seed (9.32 x 5.00 x 4.57 mm, lying flat) filled with 0.35 mm elements (459, fcc)
 platen at 1 mm/s to 2 mm, Study A's calibrated bond parameters (D = 1.25e9, E = 7.57e8,
 H = 0.727 mm as the bonded-disk radius), one thread.  Prints the wall time of the run
 (compilation excluded: a small warm-up run loads or compiles the kernels first), with real
-masses and with the elements' density scaled by 10 (mass scaling, a standard speed-up of
-quasi-static DEM: the step grows by sqrt(10); the force at 2 mm changes by 0.03 % at
-50 mm/s, the kinetic energy stays a small fraction of the work), the CPU time of this process (the machine is shared: wall time includes the time other
-processes take), the steps, the element-steps per second, and the force at 2 mm beside
-the source's 70.8 N (its DEM) and 71.1 N (the lab).
+masses and with the elements' density scaled by 100 (mass scaling, the standard speed-up of
+quasi-static DEM, PFC's "density scaling": the step grows by sqrt(100) = 10; gravity is
+divided by the factor so the seed keeps its weight; inertia at 1 mm/s and 100 times the
+mass matters as much as at 10 mm/s with real masses, 25 times less than in the 50 mm/s
+runs of crush_trends.py; the kinetic energy / work check is printed), the CPU time of this
+process (the machine is shared: wall time includes the time other processes take), the
+steps, the element-steps per second, the force at 2 mm beside the source's 70.8 N (its
+DEM) and 71.1 N (the lab), and at the end the difference of every scaled run's curve from
+the real-mass run's.
 
     .venv/bin/python benchmarks/bench_crush.py                    # the full benchmark
     .venv/bin/python benchmarks/bench_crush.py --speed 50         # 50 mm/s, 1/50 of the time
@@ -60,6 +64,7 @@ def run_case(a, scaling):
     print("force-displacement (mm, N): " + ", ".join(
         f"{d:.2f} {np.interp(d * 1e-3, c[:, 0], c[:, 1]):.1f}"
         for d in np.linspace(0.25, a.final, int(round(a.final / 0.25)))))
+    return res
 
 
 def main(argv=None):
@@ -68,7 +73,7 @@ def main(argv=None):
     ap.add_argument("--final", type=float, default=2.0, help="final displacement, mm (2)")
     ap.add_argument("--radius", type=float, default=0.35, help="element radius, mm (0.35)")
     ap.add_argument("--packing", default="fcc")
-    ap.add_argument("--density-scaling", default="1,10",
+    ap.add_argument("--density-scaling", default="1,100",
                     help="comma-separated mass-scaling factors to run (1 = real masses)")
     ap.add_argument("--rolling-model", default="epsd")
     a = ap.parse_args(argv)
@@ -79,8 +84,23 @@ def main(argv=None):
     CompressionTest(element_radius=0.7e-3, platen_speed=0.2, final_displacement=0.5e-3,
                     crush_displacement=0.5e-3, rolling_model=a.rolling_model).run({})
     print(f"warm-up (kernel compile or cache load, 57 elements): {time.perf_counter() - t0:.1f} s")
-    for sc in a.density_scaling.split(","):
-        run_case(a, float(sc))
+    runs = {float(sc): run_case(a, float(sc)) for sc in a.density_scaling.split(",")}
+    if 1.0 in runs:
+        ref = runs[1.0]
+        d = np.linspace(0.25, a.final, int(round(a.final / 0.25))) * 1e-3
+        c0 = ref.curves["force_displacement"]
+        f0 = np.interp(d, c0[:, 0], c0[:, 1])
+        for sc, res in runs.items():
+            if sc == 1.0:
+                continue
+            c = res.curves["force_displacement"]
+            f = np.interp(d, c[:, 0], c[:, 1])
+            print(f"\ndensity scaling {sc:g} against real masses: force at "
+                  f"{min(2.0, a.final):g} mm {res.responses['crushing_force']:.2f} vs "
+                  f"{ref.responses['crushing_force']:.2f} N "
+                  f"({100 * (res.responses['crushing_force'] / ref.responses['crushing_force'] - 1):+.3f} %); "
+                  f"largest curve difference every 0.25 mm {100 * np.max(np.abs(f / f0 - 1)):.3f} %; "
+                  f"wall time {res.info['wall_seconds']:.1f} vs {ref.info['wall_seconds']:.1f} s")
 
 
 if __name__ == "__main__":

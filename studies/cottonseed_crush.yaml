@@ -6,8 +6,9 @@
 # Box-Behnken on D, E, H (15 runs, 3 centre points), quadratic with ANOVA, NSGA-II target
 # matching of 71.1 N, 5 verification runs.  H is the bonded-disk radius (the reading that
 # fits the source's trends; dem/labtests/compression.py explains why).  A full-resolution run
-# at real masses takes several minutes (benchmarks/bench_crush.py); density_scaling 10 is the
-# usual quasi-static speed-up (same force to 0.1 %, kinetic energy / platen work 4e-7).
+# at real masses takes 572 s on one core, with density_scaling 100 (mass scaling, the usual
+# quasi-static speed-up; gravity / 100 keeps the seed's weight) 68.5 s, and the force at 2 mm
+# moves by 0.002 % (kinetic energy / platen work 4e-6): benchmarks/bench_crush.py.
 name: bare cotton seed, crushing force (Study A)
 description: >
   Study A's calibration of the parallel-bond normal and shear stiffness and the bond radius
@@ -32,7 +33,7 @@ labtest:
   # replicate would give the same force and the t-test no spread
   settings: {packing: random}
   responses: [crushing_force]
-fidelity: {density_scaling: 10}
+fidelity: {density_scaling: 100}
 measurements:
   crushing_force: {mean: 71.1, sd: 3.0, n: 20}      # SPEC: mean of 20; the source gives no sd (3 N assumed)
 parameters:

@@ -40,14 +40,33 @@ def _omega(R, L0, L1, L2, I0, I1, I2):
 
 
 @njit(inline="always")
-def _axis_rotation(ax, tau, w, x, y, z, l0, l1, l2, i_ax):
+def _cos_sin(x):
+    """(cos x, sin x).  Per step a body turns by a small angle (|x| ~ 1e-3 rad), where a
+    short Taylor series is exact to rounding: to x^5 / x^6 for |x| <= 0.005 and to x^9 /
+    x^10 for |x| <= 0.1 (the first term left out is below 4e-18 relative).  Five axis
+    rotations per body and step made the libm calls the largest cost of the clump update."""
+    ax = abs(x)
+    x2 = x * x
+    if ax <= 0.005:
+        return (1.0 - 0.5 * x2 * (1.0 - x2 * (1.0 / 12.0) * (1.0 - x2 * (1.0 / 30.0))),
+                x * (1.0 - x2 * (1.0 / 6.0) * (1.0 - x2 * (1.0 / 20.0))))
+    if ax <= 0.1:
+        s = x * (1.0 + x2 * (-1.0 / 6.0 + x2 * (1.0 / 120.0 + x2 * (-1.0 / 5040.0
+                                                                     + x2 * (1.0 / 362880.0)))))
+        c = 1.0 + x2 * (-0.5 + x2 * (1.0 / 24.0 + x2 * (-1.0 / 720.0 + x2 * (
+            1.0 / 40320.0 - x2 * (1.0 / 3628800.0)))))
+        return c, s
+    return math.cos(x), math.sin(x)
+
+
+@njit(inline="always")
+def _axis_rotation(ax, tau, w, x, y, z, l0, l1, l2, inv_i):
     """Free rotation about body axis `ax` for time tau: the body turns by phi = tau L_ax / I
-    about that axis (q <- q (cos phi/2, sin phi/2 e_ax)); the body-frame momentum (l0, l1,
+    (inv_i = 1 / I) about that axis (q <- q (cos phi/2, sin phi/2 e_ax)); the body-frame momentum (l0, l1,
     l2) turns by -phi.  Returns the new (w, x, y, z, l0, l1, l2)."""
     la = l0 if ax == 0 else (l1 if ax == 1 else l2)
-    half = 0.5 * tau * la / i_ax
-    ch = math.cos(half)
-    sh = math.sin(half)
+    half = 0.5 * tau * la * inv_i
+    ch, sh = _cos_sin(half)
     c = 1.0 - 2.0 * sh * sh          # cos(phi), sin(phi) from the half angle
     s = 2.0 * sh * ch
     if ax == 0:
@@ -69,7 +88,8 @@ def _free_rotation(b, dt, bquat, bang, binert):
     l0 = R[0] * L0 + R[3] * L1 + R[6] * L2
     l1 = R[1] * L0 + R[4] * L1 + R[7] * L2
     l2 = R[2] * L0 + R[5] * L1 + R[8] * L2
-    i0, i1, i2 = binert[b, 0], binert[b, 1], binert[b, 2]
+    # the inverses first, off the chain of the five dependent sub-rotations
+    i0, i1, i2 = 1.0 / binert[b, 0], 1.0 / binert[b, 1], 1.0 / binert[b, 2]
     h = 0.5 * dt
     w, x, y, z, l0, l1, l2 = _axis_rotation(2, h, w, x, y, z, l0, l1, l2, i2)
     w, x, y, z, l0, l1, l2 = _axis_rotation(1, h, w, x, y, z, l0, l1, l2, i1)

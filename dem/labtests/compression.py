@@ -191,7 +191,9 @@ class CompressionTest:
         compensation; the elements get rho V / (n 4/3 pi r^3) unless the parameter
         ``seed_density`` gives their density.
     density_scaling: mass scaling factor (>= 1) on the elements' density, a speed-up for
-        quasi-static runs (the step grows as its square root); 1 = real masses.
+        quasi-static runs (the step grows as its square root); 1 = real masses.  Gravity is
+        divided by the same factor, so that the seed keeps its real weight: only inertia is
+        scaled, and the quasi-static check (kinetic energy / platen work) bounds its effect.
     wall_density, wall_shear_modulus, wall_poisson: the plate and platen (steel).
     rolling_model: rolling law, default "epsd" (type C; SPEC's type A "constant_torque"
         chatters in a compressed packing: see the module docstring).
@@ -366,7 +368,9 @@ class CompressionTest:
             else bs.element_density
         rho_sim = rho_e * self.density_scaling
 
-        sim = Simulation(gravity=(0.0, 0.0, -self.gravity), threads=self.threads)
+        # mass scaling scales inertia only: gravity / factor keeps the seed's real weight
+        sim = Simulation(gravity=(0.0, 0.0, -self.gravity / self.density_scaling),
+                         threads=self.threads)
         mseed = sim.add_material("seed", density=rho_sim, shear_modulus=p["seed_shear_modulus"],
                                  poisson=p["seed_poisson"])
         mwall = sim.add_material("steel", density=self.wall_density,

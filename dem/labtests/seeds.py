@@ -399,10 +399,24 @@ def pour_column(template, scales, orientations, region: str, base, z0: float, se
                         f"height {height:.3g} m; the cross-section is too small for the seeds")
 
 
+def spatial_order(centres, cell: float) -> np.ndarray:
+    """Permutation that sorts points by cells of size `cell` (m), layer by layer (z, then y,
+    then x): neighbours in space get nearby indices, so the contact loops read nearby
+    memory.  Random sequential placement gives every seed a random place in the column;
+    in that order a 26,000-sphere seed box spent most of its pair loop waiting for memory."""
+    c = np.floor((centres - centres.min(axis=0)) / cell).astype(np.int64)
+    return np.lexsort((c[:, 0], c[:, 1], c[:, 2]))
+
+
 def add_seeds(sim, material, template, centres, orientations, scales, keep_seed_mass=False):
-    """Add the seeds to the simulation: clumps (n_spheres >= 2) or spheres (n_spheres == 1).
-    Returns the number of elements (spheres) added."""
+    """Add the seeds to the simulation: clumps (n_spheres >= 2) or spheres (n_spheres == 1),
+    in :func:`spatial_order` (the caller's per-seed arrays keep their order; only sums over
+    seeds may be taken from them afterwards).  Returns the number of elements added."""
     scales = np.asarray(scales, float)
+    order = spatial_order(np.asarray(centres, float), 2.0 * template.bounding_radius)
+    centres = np.asarray(centres, float)[order]
+    orientations = np.asarray(orientations, float)[order]
+    scales = scales[order]
     if n_members(template) == 1:
         sim.add_spheres(material, positions=centres, radii=template.sphere_radii[0] * scales)
         return len(scales)

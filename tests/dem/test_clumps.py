@@ -192,6 +192,48 @@ def test_clump_dropped_on_its_tip_turns_the_right_way():
     assert w[1] < -1.0 and abs(w[0]) < 1e-6 * abs(w[1]) and abs(w[2]) < 1e-6 * abs(w[1])
 
 
+def _seed_impact(fraction, on_wall):
+    """Rebound / impact speed of Study B's five-sphere seed (SPEC: 9.04 x 4.66 x 4.06 mm,
+    G = 9 MPa, e = 0.4) dropped flat on plexiglass at 1.5 m/s, or hitting a second seed end
+    on, at a step of `fraction` of the Rayleigh time of its smallest member."""
+    t = SeedTemplate.ellipsoid(9.04e-3, 4.66e-3, 4.06e-3, 5)
+    sim = dem.Simulation(gravity=(0, 0, 0), threads=1)
+    s = sim.add_material("seed", density=979.3, shear_modulus=9e6, poisson=0.3)
+    w = sim.add_material("plexiglass", density=1180.0, shear_modulus=1.77e8, poisson=0.499)
+    sim.set_interaction(s, s, restitution=0.4, friction=0.3, rolling_friction=0.09)
+    sim.set_interaction(s, w, restitution=0.4, friction=0.5, rolling_friction=0.25)
+    v0, half = 1.5, 0.5 * 9.04e-3 + 2e-4
+    if on_wall:
+        sim.add_clumps(t, s, [[0, 0, t.sphere_radii.max() + 3e-4]], velocities=[[0, 0, -v0]])
+    else:
+        sim.add_clumps(t, s, [[-half, 0, 0], [half, 0, 0]],
+                       velocities=[[0.5 * v0, 0, 0], [-0.5 * v0, 0, 0]])
+    # the plate under the falling seed; far below the colliding pair
+    sim.add_wall(dem.Plane(point=(0, 0, 0.0 if on_wall else -0.02), normal=(0, 0, 1)), w)
+    sim.set_time_step(fraction)
+    touched = 0
+    for _ in range(100000):
+        sim.run_steps(1)
+        c = sim.n_pair_contacts + sim.n_wall_contacts
+        touched += c > 0
+        if touched and c == 0:
+            break
+    V = sim.clump_velocities
+    return abs(V[0, 2] if on_wall else V[1, 0] - V[0, 0]) / v0, touched
+
+
+@pytest.mark.parametrize("on_wall", [True, False], ids=["seed-wall", "seed-seed"])
+def test_seed_impact_is_resolved_at_40_percent_of_the_rayleigh_time(on_wall):
+    """The Rayleigh time of a clump's smallest member ignores that the member carries a
+    share of the whole seed: a seed's impact lasts far longer than that time.  At 40 % of it
+    the impact still takes more than 15 steps and its outcome stays within 1.5 % of a step
+    20 times smaller (measured: -1.0 % on the wall, -0.8 % seed on seed)."""
+    ref, n_ref = _seed_impact(0.02, on_wall)
+    out, n = _seed_impact(0.4, on_wall)
+    assert n >= 15 and n_ref >= 15 * 20
+    assert out == pytest.approx(ref, rel=0.015)
+
+
 @pytest.mark.parametrize("theta_deg,moves", [(20.0, False), (35.0, True)])
 def test_seed_on_incline_holds_below_friction_angle_and_slides_above(theta_deg, moves):
     """mu = 0.5 (friction angle 26.6 deg), rolling friction 0.05; the seed lies with its

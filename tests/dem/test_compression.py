@@ -166,3 +166,20 @@ def test_full_resolution_curve_rises():
     assert np.all(np.diff(c[1:, 1]) > -0.02 * c[:, 1].max())
     assert res.responses["kinetic_energy_ratio"] < 1e-3
     assert 20 < res.responses["crushing_force"] < 200
+
+
+def test_density_scaling_keeps_the_quasi_static_curve():
+    """Mass scaling (density x 100, gravity / 100: the seed keeps its weight) takes a ten
+    times larger step and gives the same quasi-static curve as real masses."""
+    kw = {**FAST, "platen_speed": 1e-2, "final_displacement": 1.0e-3,
+          "crush_displacement": 1.0e-3}
+    real = CompressionTest(**kw).run({})
+    scaled = CompressionTest(density_scaling=100.0, **kw).run({})
+    assert scaled.info["steps"] < 0.15 * real.info["steps"]
+    assert scaled.responses["kinetic_energy_ratio"] < 0.01
+    assert scaled.responses["crushing_force"] == pytest.approx(
+        real.responses["crushing_force"], rel=0.01)
+    c0, c1 = real.curves["force_displacement"], scaled.curves["force_displacement"]
+    d = np.linspace(0.2e-3, 1.0e-3, 5)
+    assert np.allclose(np.interp(d, c1[:, 0], c1[:, 1]), np.interp(d, c0[:, 0], c0[:, 1]),
+                       rtol=0.02)
