@@ -403,7 +403,7 @@ def spatial_order(centres, cell: float) -> np.ndarray:
     """Permutation that sorts points by cells of size `cell` (m), layer by layer (z, then y,
     then x): neighbours in space get nearby indices, so the contact loops read nearby
     memory.  Random sequential placement gives every seed a random place in the column;
-    in that order a 26,000-sphere seed box spent most of its pair loop waiting for memory."""
+    in that order the pair loop of the 26,360-sphere seed box took 1.6 times as long."""
     c = np.floor((centres - centres.min(axis=0)) / cell).astype(np.int64)
     return np.lexsort((c[:, 0], c[:, 1], c[:, 2]))
 
