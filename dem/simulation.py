@@ -579,21 +579,37 @@ class Simulation:
 
     def run_until_settled(self, max_time: float, kinetic_energy: float | None = None,
                           rms_speed: float = 0.005, check_every: float | None = None,
-                          min_time: float = 0.0) -> bool:
+                          min_time: float = 0.0, above: float | None = None) -> bool:
         """Run until the kinetic energy (J) stays below a threshold at two checks in a row,
         or until `max_time` more seconds have passed.  The threshold is `kinetic_energy`, or
-        that of every particle moving at `rms_speed` (m/s).  Returns True if settled."""
+        that of every particle moving at `rms_speed` (m/s).  above (m): if given, only the
+        free spheres and clumps whose centre is above this height count, in the energy and
+        in the mass of the threshold (particles that left the device, falling to a catch
+        floor, do not hold a run whose device has settled).  Returns True if settled."""
         if not float(max_time) > 0:
             raise DemInputError(f"max_time = {max_time!r} must be > 0 (s)")
+        if above is not None:
+            try:
+                ok = math.isfinite(float(above))
+            except (TypeError, ValueError):
+                ok = False
+            if not ok:
+                raise DemInputError(f"above = {above!r} must be a finite height (m) or None")
+            above = float(above)
         self._prepare()
-        thr = kinetic_energy if kinetic_energy is not None else 0.5 * self.total_mass * rms_speed ** 2
         check = check_every or max(50 * self._dt, 0.01)
         t_end = self.time + float(max_time)
         t_min = self.time + float(min_time)
         below = 0
         while self.time < t_end - 0.5 * self._dt:
             self.run(min(check, t_end - self.time))
-            below = below + 1 if self.kinetic_energy() < thr else 0
+            if kinetic_energy is not None:
+                thr = kinetic_energy
+            else:
+                free, bsel = self._counted(above)
+                mass = self._mass[free].sum() + self._bmass[bsel].sum()
+                thr = 0.5 * mass * rms_speed ** 2
+            below = below + 1 if self.kinetic_energy(above=above) < thr else 0
             if below >= 2 and self.time >= t_min:
                 return True
         return False
@@ -959,10 +975,18 @@ class Simulation:
         LIGGGHTS' compute contact/atom)."""
         return float(self.contacts_per_particle().mean()) if self.n_particles else 0.0
 
-    def kinetic_energy(self, split: bool = False):
-        """Kinetic energy, J (translational + rotational; a pair if split), of the free
-        spheres and the clumps."""
+    def _counted(self, above):
+        """Masks of the free spheres and of the clumps whose centre is above `above` (m; all
+        if None)."""
         free = self._body < 0
+        if above is None:
+            return free, np.ones(self.n_clumps, bool)
+        return free & (self._pos[:, 2] > above), self._bpos[:, 2] > above
+
+    def kinetic_energy(self, split: bool = False, above: float | None = None):
+        """Kinetic energy, J (translational + rotational; a pair if split), of the free
+        spheres and the clumps (only those whose centre is above `above`, m, if given)."""
+        free, bsel = self._counted(above)
         if free.all():
             et, er = _energy.kinetic_energy(self._vel, self._omg, self._mass, self._inertia)
         else:
@@ -970,8 +994,8 @@ class Simulation:
                                             self._inertia[free])
         if self.n_clumps:
             from dem.kernels.bodies import body_kinetic_energy
-            bt, br = body_kinetic_energy(self._bvel, self._bang, self._bquat, self._bmass,
-                                         self._binert)
+            bt, br = body_kinetic_energy(self._bvel[bsel], self._bang[bsel], self._bquat[bsel],
+                                         self._bmass[bsel], self._binert[bsel])
             et += bt
             er += br
         return (et, er) if split else et + er

@@ -184,7 +184,7 @@ PRESETS: dict[str, dict] = {
     # the quickstart's device (studies/quickstart.yaml): 2-sphere seeds, a box 100 x 20 mm
     # filled to 80 mm (about 930 seeds), a 50 mm disk with a 5 mm rim (the few seeds that run
     # out pile up above it), seeds 50 times softer, 30 % of the Rayleigh time, the flow cut at
-    # 1.5 s: 11 s a run on one core, where full scale takes 16 minutes on two
+    # 1.5 s: 12 s a run on one core, where full scale takes 16 minutes on two
     "reduced": {"n_spheres": 2, "box_length": 0.100, "count_scale": 0.4, "fill_height": 0.080,
                 "disk_diameter": 0.050, "rim_height": 0.005, "shear_modulus_scale": 0.02,
                 "time_step_fraction": 0.3, "flow_time_cap": 1.5, "fill_time_cap": 0.4},
@@ -357,9 +357,12 @@ class SeedBox:
 
         # pull the baffle; run until the flow has stopped
         baffle.remove_at(sim.time)
-        flow_stopped = _run_until_flow_stops(sim, s["flow_time_cap"], s["min_flow_time"],
-                                             s["settle_speed"], s["check_interval"],
-                                             lay["disk_z"])
+        # seeds that fell past the disk (to the catch floor) are out of the test: neither
+        # response sees them, and one falling at 1 m/s carries the energy of 5,272 seeds at
+        # 14 mm/s: counted, it would hold a run whose slope and pile had long stopped
+        flow_stopped = sim.run_until_settled(max_time=s["flow_time_cap"],
+                                             min_time=s["min_flow_time"], above=lay["disk_z"],
+                                             **settle)
         t_flow = sim.time - t_fill
 
         # measure
@@ -425,45 +428,6 @@ class SeedBox:
             images={"repose_angle": angle_figure_png(repose),
                     "accumulation_angle": angle_figure_png(accum)},
             info=info)
-
-
-def seed_kinetic_energies(sim) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Per seed: kinetic energy (J, translational + rotational), mass (kg) and centre height
-    (m); a seed is a clump, or a free sphere where seeds are one sphere."""
-    if sim.n_clumps:
-        m = sim.clump_masses
-        v = sim.clump_velocities
-        ke = 0.5 * m * np.einsum("ij,ij->i", v, v) + 0.5 * np.einsum(
-            "ij,ij->i", sim.clump_angular_velocities, sim.clump_angular_momenta)
-        return ke, m, sim.clump_positions[:, 2]
-    m = sim.masses
-    v, w = sim.velocities, sim.angular_velocities
-    inertia = 0.4 * m * sim.radii ** 2
-    ke = 0.5 * m * np.einsum("ij,ij->i", v, v) + 0.5 * inertia * np.einsum("ij,ij->i", w, w)
-    return ke, m, sim.positions[:, 2]
-
-
-def _run_until_flow_stops(sim, max_time, min_time, settle_speed, check, z_out) -> bool:
-    """Run until the seeds still in the test (centre above z_out, the disk's surface) have
-    less kinetic energy than if every one of them moved at settle_speed, at two checks in a
-    row (at least min_time from now), or for max_time; True if the flow stopped.
-
-    The seeds that ran over the rim and fell past the disk are out of the test: neither
-    response sees them, and one of them falling to the catch floor at 1 m/s carries the
-    energy of 5,272 seeds at 14 mm/s, so counting them would hold a run whose box slope
-    and disk pile had long stopped until the last spilled seed came to rest."""
-    t_end = sim.time + float(max_time)
-    t_min = sim.time + float(min_time)
-    below = 0
-    while sim.time < t_end - 0.5 * sim.time_step:
-        sim.run(min(check, t_end - sim.time))
-        ke, m, z = seed_kinetic_energies(sim)
-        keep = z > z_out
-        moving = ke[keep].sum() >= 0.5 * m[keep].sum() * settle_speed ** 2
-        below = 0 if moving else below + 1
-        if below >= 2 and sim.time >= t_min:
-            return True
-    return False
 
 
 def _surface_height(P, R, length, width, px) -> float:

@@ -71,6 +71,20 @@ def _settled_cylinder():
     return sim
 
 
+def test_settling_counts_only_particles_above_the_given_height(make_sim):
+    """A sphere at rest and one falling away below z = 0 (no gravity: it keeps 1 m/s): the
+    falling one holds the run, unless the criterion counts only what is above z = 0."""
+    sim, m = make_sim()
+    sim.add_spheres(m, positions=[[0, 0, 0.1], [0, 0, -0.1]], radii=1e-3,
+                    velocities=[[0, 0, 0], [0, 0, -1.0]])
+    sim.set_time_step(0.2)
+    assert not sim.run_until_settled(max_time=0.05, rms_speed=0.01)
+    assert sim.kinetic_energy(above=0.0) == 0.0 < sim.kinetic_energy()
+    assert sim.run_until_settled(max_time=0.05, rms_speed=0.01, above=0.0)
+    with pytest.raises(dem.DemInputError, match=r"above = 'top' must be a finite height"):
+        sim.run_until_settled(max_time=0.05, above="top")
+
+
 def test_settled_pack_in_cylinder_stays_at_rest():
     sim = _settled_cylinder()
     assert sim.run_until_settled(max_time=1.5, rms_speed=1e-3)
