@@ -98,7 +98,7 @@ def main(argv=None):
         print("    phases (simulated s): " + ", ".join(f"{k} {v:.3f}" for k, v in phases.items())
               + "; " + ", ".join(f"{k} {i[k]:.4g}" for k in
                                  ("list_rebuilds", "fill_height", "lift_distance", "pile_height",
-                                  "seeds_on_disk", "seeds_in_box", "fill_settled",
+                                  "seeds_on_disk", "seeds_in_box", "seeds_spilled", "fill_settled",
                                   "pile_settled", "flow_stopped") if k in i))
         rows.append((name, fid, i["wall_seconds"], target))
     print(f"# load average at the end: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")

@@ -44,6 +44,8 @@ class RunStats:
     steps: int = 0
     rebuilds: int = 0
     bonds_broken: int = 0
+    removed: int = 0          # spheres taken out by Simulation.remove
+    sphere_steps: int = 0     # sum over steps of the spheres simulated (removals change it)
     wall_seconds: float = 0.0
 
 
@@ -113,7 +115,8 @@ class Simulation:
         # in the body frame; per body the rigid-body state
         self._body = np.zeros(0, np.int64)
         self._rel = np.zeros((0, 3))
-        self._bfirst = np.zeros(1, np.int64)
+        self._roff = np.zeros((0, 3))      # the same in the world frame (R rel)
+        self._brange = np.zeros((0, 2), np.int64)
         self._bpos = np.zeros((0, 3))
         self._bvel = np.zeros((0, 3))
         self._bang = np.zeros((0, 3))
@@ -230,6 +233,7 @@ class Simulation:
         self._inertia = cat([self._inertia, 0.4 * mass * R ** 2])
         self._body = cat([self._body, body])
         self._rel = cat([self._rel, rel])
+        self._roff = cat([self._roff, np.zeros((n, 3))])
         self._mat = cat([self._mat, np.full(n, mat.index, np.int64)])
         self._force = cat([self._force, np.zeros((n, 3))])
         self._torque = cat([self._torque, np.zeros((n, 3))])
@@ -320,8 +324,10 @@ class Simulation:
         # k members then behaves as k spheres of those masses (a flat drop rebounds with the
         # input restitution); gravity acts on the clump, not on the members
         self._append_spheres(mat, mp, mr, mv, mw, np.repeat(bmass / k, k), body, rel)
+        self._roff[first:] = offs.reshape(-1, 3)
         cat = np.concatenate
-        self._bfirst = cat([self._bfirst, first + k * np.arange(1, n + 1, dtype=np.int64)])
+        lo = first + k * np.arange(n, dtype=np.int64)
+        self._brange = cat([self._brange, np.stack([lo, lo + k], axis=1)])
         self._bpos = cat([self._bpos, P])
         self._bvel = cat([self._bvel, V])
         self._bang = cat([self._bang, bang])
@@ -332,6 +338,109 @@ class Simulation:
         self._bforce = cat([self._bforce, np.zeros((n, 3))])
         self._btorque = cat([self._btorque, np.zeros((n, 3))])
         return np.arange(nb0, nb0 + n)
+
+    def remove(self, spheres=None, clumps=None) -> int:
+        """Take particles out of the simulation (an outlet or sink, as LAMMPS' delete_atoms
+        or EDEM's particle killer): `spheres`, indices or a boolean mask of free spheres, and
+        `clumps`, indices or a mask of clumps (with all their members).  Returns the number
+        of spheres removed.
+
+        The others keep their state, their contact and wall histories and their order:
+        sphere and clump indices shift down past the removed ones (``sim.positions`` stays
+        in insertion order of the particles left).  Bonds to a removed sphere go with it.
+        Forces computed before the removal stay valid for the next half kick (velocity
+        Verlet uses the forces at the time they were computed, when these were present).
+        """
+        n, nb = self.n_particles, self.n_clumps
+        gone = np.zeros(n, bool)
+        for what, sel, size in (("spheres", spheres, n), ("clumps", clumps, nb)):
+            if sel is None:
+                continue
+            arr = np.asarray(sel)
+            if arr.dtype == bool:
+                if arr.shape != (size,):
+                    raise DemInputError(f"remove: a {what} mask must have shape ({size},), "
+                                        f"got {arr.shape}")
+                idx = np.flatnonzero(arr)
+            else:
+                idx = arr.reshape(-1)
+                if idx.size and (not np.issubdtype(idx.dtype, np.integer)
+                                 or idx.min() < 0 or idx.max() >= size):
+                    raise DemInputError(f"remove: {what} indices must be integers in "
+                                        f"[0, {size - 1}]")
+            if what == "spheres":
+                members = idx[self._body[idx] >= 0]
+                if members.size:
+                    raise DemInputError(
+                        f"remove: sphere {int(members[0])} is a member of clump "
+                        f"{int(self._body[members[0]])}; remove the clump (clumps=...)")
+                gone[idx] = True
+            else:
+                gone[np.isin(self._body, idx)] = True
+        if not gone.any():
+            return 0
+        keep = ~gone
+        new_index = np.cumsum(keep) - 1
+        new_index[gone] = -1
+        # pair list: rows of the kept spheres, entries to kept spheres; the map is monotone,
+        # so rows stay sorted by j and the history rows move with their entries
+        rows = np.repeat(np.arange(n), np.diff(self._start))
+        entry = keep[rows] & keep[self._nbr] if self._nbr.size else np.zeros(0, bool)
+        counts = np.bincount(rows[entry], minlength=n)[keep]
+        self._start = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+        self._nbr = new_index[self._nbr[entry]].astype(np.int64)
+        self._hist = self._hist[entry]
+        if self._hroll.shape[0] == entry.shape[0]:
+            self._hroll = self._hroll[entry]
+        wrows = np.repeat(np.arange(n), np.diff(self._wstart))
+        went = keep[wrows]
+        wcounts = np.bincount(wrows[went], minlength=n)[keep]
+        self._wstart = np.concatenate([[0], np.cumsum(wcounts)]).astype(np.int64)
+        self._welem = self._welem[went]
+        for name in ("_pos", "_vel", "_omg", "_rad", "_mass", "_inertia", "_mat", "_force",
+                     "_torque", "_pos_build", "_wslot", "_wnslot", "_whist", "_rel", "_roff"):
+            setattr(self, name, getattr(self, name)[keep])
+        if self._whroll.shape[0] == n:
+            self._whroll = self._whroll[keep]
+        # bonds with a removed end go
+        if self._bd_i.size:
+            bk = keep[self._bd_i] & keep[self._bd_j]
+            self._bd_i = new_index[self._bd_i[bk]].astype(np.int64)
+            self._bd_j = new_index[self._bd_j[bk]].astype(np.int64)
+            for name in ("_bd_par", "_bd_state", "_bd_flag", "_bd_time"):
+                setattr(self, name, getattr(self, name)[bk])
+            self._bond_dt_cache = None
+        # clumps: a clump goes with its members (members are removed whole, see above)
+        body = self._body[keep]
+        if nb:
+            bkeep = np.zeros(nb, bool)
+            bkeep[np.unique(body[body >= 0])] = True
+            new_body = np.cumsum(bkeep) - 1
+            self._body = np.where(body >= 0, new_body[np.maximum(body, 0)], -1).astype(np.int64)
+            for name in ("_bpos", "_bvel", "_bang", "_bquat", "_bqt", "_bmass", "_binert",
+                         "_bforce", "_btorque"):
+                setattr(self, name, getattr(self, name)[bkeep])
+            rng = self._brange[bkeep]
+            lo = new_index[rng[:, 0]]
+            self._brange = np.stack([lo, lo + (rng[:, 1] - rng[:, 0])], axis=1).astype(np.int64)
+        else:
+            self._body = body
+        self._checked_upto = int(keep[:self._checked_upto].sum())
+        self.stats.removed += int(gone.sum())
+        return int(gone.sum())
+
+    def remove_below(self, z: float) -> int:
+        """Remove the free spheres and the clumps whose centre is below height z (m), as a
+        sink under a device: returns the number of spheres removed."""
+        try:
+            z = float(z)
+            ok = math.isfinite(z)
+        except (TypeError, ValueError):
+            ok = False
+        if not ok:
+            raise DemInputError(f"remove_below: z = {z!r} must be a finite height (m)")
+        free = (self._body < 0) & (self._pos[:, 2] < z)
+        return self.remove(spheres=free, clumps=self._bpos[:, 2] < z)
 
     def add_wall(self, geometry: Geometry, material, name: str | None = None) -> Wall:
         """Add a wall of `geometry` (Plane, Rectangle, Cylinder, Cone, Disk, Mesh) made of
@@ -512,14 +621,15 @@ class Simulation:
             self._wextent, self._wbuild, self._wstart, self._welem, self._wslot, self._wnslot,
             self._whist,
             whroll, self._wforce, self._wtorque, nthreads, need_hroll, self._stats,
-            self._body, self._bfirst, self._bpos, self._bvel, self._bang, self._bquat,
-            self._bmass, self._binert, self._bforce, self._btorque, self._rel,
+            self._body, self._brange, self._bpos, self._bvel, self._bang, self._bquat,
+            self._bmass, self._binert, self._bforce, self._btorque, self._rel, self._roff,
             self._bd_i, self._bd_j, self._bd_par, self._bd_state, self._bd_flag, self._bd_time)
         self.time, self._start, self._nbr, self._hist, hroll, self._wstart, self._welem = out
         if need_hroll:
             self._hroll = hroll
         self._forces_valid = True
         self.stats.steps += int(nsteps)
+        self.stats.sphere_steps += int(nsteps) * self.n_particles
         self.stats.rebuilds += int(self._stats[2])
         self.stats.bonds_broken += int(self._stats[3])
         self.stats.wall_seconds += _time.perf_counter() - t0
@@ -936,8 +1046,8 @@ class Simulation:
         from dem.kernels.bodies import place_members
         if self.n_clumps:
             self._bquat /= np.linalg.norm(self._bquat, axis=1)[:, None]
-            place_members(self._bfirst, self._bpos, self._bvel, self._bang, self._bquat,
-                          self._binert, self._rel, self._pos, self._vel, self._omg)
+            place_members(self._brange, self._bpos, self._bvel, self._bang, self._bquat,
+                          self._binert, self._rel, self._roff, self._pos, self._vel, self._omg)
         self._forces_valid = False
 
     @property

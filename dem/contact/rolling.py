@@ -7,8 +7,9 @@ Signature of every rolling law:
 
 hroll is a (M, 3) float64 array of accumulated rolling torque (N m, used by the spring
 model only) and k the row of this contact; w_i, w_j the angular velocities (rad/s) of i and
-j (the wall's for a wall contact); a_i, a_j the distances (m) from each centre to the contact
-point; r_eff the effective radius (m); mu_r the rolling friction coefficient; eta_r the
+j (the wall's for a wall contact); a_i, a_j the distances (m) from each body's centre of mass
+to the contact point (a free sphere's centre; a clump's centre of mass for a member sphere:
+a multi-sphere seed is one particle); r_eff the effective radius (m); mu_r the rolling friction coefficient; eta_r the
 rolling viscous damping ratio and i_roll the equivalent rolling inertia (kg m^2, spring model
 only); fn_el the
 elastic normal force (N) and k_n the normal tangent stiffness (N/m).  The torque on j is
@@ -31,8 +32,8 @@ def constant_torque(hroll, k, nx, ny, nz, wix, wiy, wiz, wjx, wjy, wjz, ai, aj, 
                     mu_r, eta_r, i_roll, fn_el, k_n, dt):
     """Type A, constant directional torque on each body (SPEC; the commercial package's form).
 
-    tau_i = -mu_r F_n R_i w_i / |w_i|, R_i the distance from i's centre to the contact
-    point; likewise for j with its own angular velocity.  Known to make piles oscillate
+    tau_i = -mu_r F_n R_i w_i / |w_i|, R_i the distance from i's centre of mass (a clump's
+    for a member sphere) to the contact point; likewise for j with its own angular velocity.  Known to make piles oscillate
     slightly at rest (the torque never vanishes while the body turns).
     """
     f = mu_r * fn_el

@@ -4,8 +4,11 @@ the members moved with it (njit).
 Body state, structure of arrays (nb bodies): bpos (nb, 3) centre of mass m, bvel (nb, 3)
 m/s, bang (nb, 3) angular momentum in the world frame kg m^2/s, bquat (nb, 4) orientation
 (w, x, y, z), body frame -> world, body frame = principal axes, bmass (nb,) kg, binert
-(nb, 3) principal moments kg m^2, bfirst (nb + 1,) member sphere ranges (members are
-contiguous), rel (N, 3) member centres in the body frame (m; zero for free spheres).
+(nb, 3) principal moments kg m^2, brange (nb, 2) member sphere range [first, end) of each
+body (a body's members are contiguous; free spheres may lie between bodies), rel (N, 3)
+member centres in the body frame (m; zero for free spheres), roff (N, 3) the same in the
+world frame, R r, kept up to date with the members (the lever of rolling friction, measured
+from the body's centre of mass; zero for free spheres).
 
 Integrator: velocity Verlet for the centre of mass, and for the rotation the angular
 momentum kicked by the torque with the free rotation in between split into exact rotations
@@ -105,8 +108,8 @@ def _free_rotation(b, dt, bquat, bang, binert):
 
 
 @njit(cache=True, error_model="numpy", parallel=True, fastmath=True)
-def body_update(mode, dt, gravity, bfirst, bpos, bvel, bang, bquat, bmass, binert, bforce,
-                btorque, rel, pos, vel, omg, force, torque, pos_build, bmaxdisp):
+def body_update(mode, dt, gravity, brange, bpos, bvel, bang, bquat, bmass, binert, bforce,
+                btorque, rel, roff, pos, vel, omg, force, torque, pos_build, bmaxdisp):
     """Sum member loads into each body and integrate, as particle_update does for spheres.
 
     mode 0: loads only; 1: loads, then the final half kick of the step; 2: loads, final
@@ -127,7 +130,7 @@ def body_update(mode, dt, gravity, bfirst, bpos, bvel, bang, bquat, bmass, biner
             ty = 0.0
             tz = 0.0
             X, Y, Z = bpos[b, 0], bpos[b, 1], bpos[b, 2]
-            for i in range(bfirst[b], bfirst[b + 1]):
+            for i in range(brange[b, 0], brange[b, 1]):
                 gx, gy, gz = force[i, 0], force[i, 1], force[i, 2]
                 rx, ry, rz = pos[i, 0] - X, pos[i, 1] - Y, pos[i, 2] - Z
                 fx += gx
@@ -164,22 +167,27 @@ def body_update(mode, dt, gravity, bfirst, bpos, bvel, bang, bquat, bmass, biner
         R = quat_to_matrix(bquat[b, 0], bquat[b, 1], bquat[b, 2], bquat[b, 3])
         wx, wy, wz = _omega(R, bang[b, 0], bang[b, 1], bang[b, 2],
                             binert[b, 0], binert[b, 1], binert[b, 2])
-        dmax2 = _move_members(b, moved, bfirst, bpos, bvel, R, wx, wy, wz, rel, pos, vel, omg,
-                              pos_build)
+        dmax2 = _move_members(b, moved, brange, bpos, bvel, R, wx, wy, wz, rel, roff, pos, vel,
+                              omg, pos_build)
         if moved:
             bmaxdisp[b] = dmax2
 
 
 @njit(inline="always")
-def _move_members(b, moved, bfirst, bpos, bvel, R, wx, wy, wz, rel, pos, vel, omg, pos_build):
-    """Members of body b follow it: x = X + R r (if moved), v = V + w x (R r), w; returns
-    the largest member displacement^2 since the last list build (0 if not moved)."""
+def _move_members(b, moved, brange, bpos, bvel, R, wx, wy, wz, rel, roff, pos, vel, omg,
+                  pos_build):
+    """Members of body b follow it: x = X + R r (if moved), roff = R r, v = V + w x (R r),
+    w; returns the largest member displacement^2 since the last list build (0 if not
+    moved)."""
     dmax2 = 0.0
-    for i in range(bfirst[b], bfirst[b + 1]):
+    for i in range(brange[b, 0], brange[b, 1]):
         a0, a1, a2 = rel[i, 0], rel[i, 1], rel[i, 2]
         rx = R[0] * a0 + R[1] * a1 + R[2] * a2
         ry = R[3] * a0 + R[4] * a1 + R[5] * a2
         rz = R[6] * a0 + R[7] * a1 + R[8] * a2
+        roff[i, 0] = rx
+        roff[i, 1] = ry
+        roff[i, 2] = rz
         if moved:
             pos[i, 0] = bpos[b, 0] + rx
             pos[i, 1] = bpos[b, 1] + ry
@@ -200,13 +208,13 @@ def _move_members(b, moved, bfirst, bpos, bvel, R, wx, wy, wz, rel, pos, vel, om
 
 
 @njit(cache=True, error_model="numpy")
-def place_members(bfirst, bpos, bvel, bang, bquat, binert, rel, pos, vel, omg):
+def place_members(brange, bpos, bvel, bang, bquat, binert, rel, roff, pos, vel, omg):
     """Set member positions and velocities from the body state (after a user edit)."""
     for b in range(bpos.shape[0]):
         R = quat_to_matrix(bquat[b, 0], bquat[b, 1], bquat[b, 2], bquat[b, 3])
         wx, wy, wz = _omega(R, bang[b, 0], bang[b, 1], bang[b, 2],
                             binert[b, 0], binert[b, 1], binert[b, 2])
-        _move_members(b, True, bfirst, bpos, bvel, R, wx, wy, wz, rel, pos, vel, omg, pos)
+        _move_members(b, True, brange, bpos, bvel, R, wx, wy, wz, rel, roff, pos, vel, omg, pos)
 
 
 @njit(cache=True, error_model="numpy")

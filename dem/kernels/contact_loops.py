@@ -34,9 +34,26 @@ E_EFF, G_EFF, BETA, MU, MU_R, DAMP_N, DAMP_T, ETA_R = 0, 1, 2, 3, 4, 5, 6, 7
 MAX_WALL_CONTACTS = 8      # simultaneous wall contacts kept per particle (history slots)
 
 
+@njit(inline="always")
+def _lever(roff, i, a, ux, uy, uz):
+    """Distance (m) from the centre of mass of sphere i's body to its contact point, which
+    lies at a along the unit vector u from the sphere's centre: a for a free sphere, |roff_i
+    + a u| for a clump member.  SPEC's rolling friction (type A, the commercial package's)
+    takes R_i from the particle's centre of mass, and a multi-sphere seed is one particle."""
+    ox = roff[i, 0]
+    oy = roff[i, 1]
+    oz = roff[i, 2]
+    if ox == 0.0 and oy == 0.0 and oz == 0.0:
+        return a
+    ox += a * ux
+    oy += a * uy
+    oz += a * uz
+    return math.sqrt(ox * ox + oy * oy + oz * oz)
+
+
 @njit(cache=True, error_model="numpy", parallel=True, fastmath=True)
 def pair_forces(pos, vel, omg, rad, mass, mat, start, nbr, hist, hroll, chunks, table,
-                dt, ftbuf, counts, cidx, crow, cgeo):
+                dt, ftbuf, counts, cidx, crow, cgeo, roff):
     """Forces and torques of every pair in contact, into per-chunk buffers ftbuf (T, N, 6):
     force in columns 0-2, torque in 3-5 (one cache line per particle and contact side).
 
@@ -47,7 +64,9 @@ def pair_forces(pos, vel, omg, rad, mass, mat, start, nbr, hist, hroll, chunks, 
     random trip counts cost more than they save).  cidx, crow (M,) int32 and cgeo (M, 4)
     (the sweep's dx, dy, dz, d^2, reused by the contact laws) are scratch.  (Recomputing
     the geometry in the contact loop instead of cgeo, and a per-entry "touched" byte
-    instead of reading the history for stale contacts, both measured slower.)
+    instead of reading the history for stale contacts, both measured slower.)  roff (N, 3):
+    each sphere's offset from its clump's centre of mass (zero for a free sphere), for the
+    lever of rolling friction.
     """
     nchunk = chunks.shape[0] - 1
     has_hroll = hroll.shape[0] > 0
@@ -119,9 +138,11 @@ def pair_forces(pos, vel, omg, rad, mass, mat, start, nbr, hist, hroll, chunks, 
                                            table[mi, mj, MU], fn, dt)
             # equivalent rolling inertia of the pair (spheres: I + m a^2 = 7/5 m a^2 each)
             i_roll = 1.0 / (1.0 / (1.4 * mass[i] * ai * ai) + 1.0 / (1.4 * mass[j] * aj * aj))
+            li = _lever(roff, i, ai, -nx, -ny, -nz)
+            lj = _lever(roff, j, aj, nx, ny, nz)
             tix, tiy, tiz, tjx, tjy, tjz = rolling_law(
                 hroll, k, nx, ny, nz, omg[i, 0], omg[i, 1], omg[i, 2], omg[j, 0], omg[j, 1],
-                omg[j, 2], ai, aj, r_eff, table[mi, mj, MU_R], table[mi, mj, ETA_R], i_roll,
+                omg[j, 2], li, lj, r_eff, table[mi, mj, MU_R], table[mi, mj, ETA_R], i_roll,
                 fn_el, kn, dt)
             fx = fn * nx + ftx
             fy = fn * ny + fty
@@ -148,7 +169,7 @@ def pair_forces(pos, vel, omg, rad, mass, mat, start, nbr, hist, hroll, chunks, 
 def particle_update(mode, pos, vel, omg, rad, mass, inertia, mat, force, torque, ftbuf,
                     gravity, dt, wstart, welem, etype, eparam, ewall, wstate, wmat, table,
                     wslot, wnslot, whist, whroll, wforce_buf, wtorque_buf, pchunks, counts,
-                    pos_build, maxdisp, cand, cand_f, body):
+                    pos_build, maxdisp, cand, cand_f, body, roff):
     """Per particle: sum pair buffers, add gravity and wall contacts, integrate.
 
     mode 0: forces only; 1: forces then final half kick; 2: final half kick, then the next
@@ -296,8 +317,8 @@ def particle_update(mode, pos, vel, omg, rad, mass, inertia, mat, force, torque,
                                                table[pm, pw, MU], fn, dt)
                 tix, tiy, tiz, tjx, tjy, tjz = rolling_law(
                     whroll2, row, nx, ny, nz, omg[i, 0], omg[i, 1], omg[i, 2], owx, owy, owz,
-                    dist, 0.0, ri, table[pm, pw, MU_R], table[pm, pw, ETA_R],
-                    1.4 * mi * dist * dist, fn_el, kn, dt)
+                    _lever(roff, i, dist, -nx, -ny, -nz), 0.0, ri, table[pm, pw, MU_R],
+                    table[pm, pw, ETA_R], 1.4 * mi * dist * dist, fn_el, kn, dt)
                 cfx = fn * nx + ftx
                 cfy = fn * ny + fty
                 cfz = fn * nz + ftz
@@ -486,7 +507,7 @@ def advance(nsteps, t, dt, forces_valid, gravity, skin, pos, vel, omg, rad, mass
             mat, force, torque, table, start, nbr, hist, hroll, pos_build, etype, eparam,
             ewall, wstate, wmat, wvel_t, wvel_v, wnseg, wremove, waxis, womega, wextent,
             wbuild, wstart, welem, wslot, wnslot, whist, whroll, wforce, wtorque, nthreads, need_hroll,
-            stats, body, bfirst, bpos, bvel, bang, bquat, bmass, binert, bforce, btorque, rel,
+            stats, body, brange, bpos, bvel, bang, bquat, bmass, binert, bforce, btorque, rel, roff,
             bd_i, bd_j, bd_par, bd_state, bd_flag, bd_time):
     """Advance nsteps steps of dt seconds from time t; returns the (possibly rebuilt) lists.
 
@@ -527,8 +548,8 @@ def advance(nsteps, t, dt, forces_valid, gravity, skin, pos, vel, omg, rad, mass
                 kick_drift(pos, vel, omg, mass, inertia, force, torque, dt, pchunks,
                            pos_build, maxdisp, body)
                 if nb > 0:
-                    body_update(3, dt, gravity, bfirst, bpos, bvel, bang, bquat, bmass, binert,
-                                bforce, btorque, rel, pos, vel, omg, force, torque, pos_build,
+                    body_update(3, dt, gravity, brange, bpos, bvel, bang, bquat, bmass, binert,
+                                bforce, btorque, rel, roff, pos, vel, omg, force, torque, pos_build,
                                 bmaxdisp)
             update_walls(t, dt, wstate, wvel_t, wvel_v, wnseg, wremove, waxis, womega)
             t += dt
@@ -561,7 +582,7 @@ def advance(nsteps, t, dt, forces_valid, gravity, skin, pos, vel, omg, rad, mass
         # the set-up evaluation (step -1) reads the contact history without advancing it
         dt_hist = 0.0 if step < 0 else dt
         pair_forces(pos, vel, omg, rad, mass, mat, start, nbr, hist, hroll, chunks, table,
-                    dt_hist, ftbuf, counts, cidx, crow, cgeo)
+                    dt_hist, ftbuf, counts, cidx, crow, cgeo, roff)
         if nbond > 0:
             nbroken += bond_forces(pos, vel, omg, rad, bd_i, bd_j, bd_par, bd_state, bd_flag,
                                    bd_time, dt_hist, t, ftbuf[0])
@@ -571,10 +592,10 @@ def advance(nsteps, t, dt, forces_valid, gravity, skin, pos, vel, omg, rad, mass
         particle_update(mode, pos, vel, omg, rad, mass, inertia, mat, force, torque, ftbuf,
                         gravity, dt_hist, wstart, welem, etype, eparam, ewall, wstate, wmat,
                         table, wslot, wnslot, whist, whroll, wfb, wtb, pchunks, counts, pos_build,
-                        maxdisp, cand, cand_f, body)
+                        maxdisp, cand, cand_f, body, roff)
         if nb > 0:
-            body_update(mode, dt_hist, gravity, bfirst, bpos, bvel, bang, bquat, bmass, binert,
-                        bforce, btorque, rel, pos, vel, omg, force, torque, pos_build, bmaxdisp)
+            body_update(mode, dt_hist, gravity, brange, bpos, bvel, bang, bquat, bmass, binert,
+                        bforce, btorque, rel, roff, pos, vel, omg, force, torque, pos_build, bmaxdisp)
         for w in range(nw):
             for d in range(3):
                 s1 = 0.0

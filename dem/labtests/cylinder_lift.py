@@ -291,7 +291,8 @@ class CylinderLift:
             "sim_time": sim.time, "steps": float(steps), "time_step": dt,
             "wall_seconds": time.perf_counter() - t_wall,
             "engine_seconds": sim.stats.wall_seconds, "list_rebuilds": float(sim.stats.rebuilds),
-            "sphere_steps_per_second": n_elem * steps / max(sim.stats.wall_seconds, 1e-12),
+            "sphere_steps_per_second": (sim.stats.sphere_steps
+                                        / max(sim.stats.wall_seconds, 1e-12)),
             "n_seeds": float(n), "n_spheres_total": float(n_elem),
             "spheres_per_seed": float(n_elem / n), "seed_mass": float(cum[n - 1]),
             "fill_time": t_fill, "fill_settled": float(fill_settled), "fill_height": fill_height,

@@ -27,7 +27,12 @@ give the outlet, the funnel or the drop height; these are our choices, all setti
 * disk: ``disk_diameter`` (62 mm) with a rim ``rim_height`` (20 mm), centred under the
   funnel, its surface ``drop_height`` (60 mm) below the funnel exit: above the apex of a
   pile of up to about 45 deg on the rim, so the stream stays free.
-* a catch floor ``catch_depth`` (30 mm) below the disk takes the seeds that run over the rim.
+* a sink ``sink_depth`` (30 mm) below the disk surface: the seeds that run over the rim
+  leave the simulation when their centre passes it (:meth:`dem.Simulation.remove_below`,
+  checked every ``check_interval``), as the lab's seeds fall to the floor and out of both
+  photos.  A catch floor in its place kept them all in the simulation: in one full-scale run
+  of the previous version 1,460 of 5,272 seeds (28 %) ended on it, still moving and still
+  costing their contacts.
 
 Filling: ``n_seeds`` seeds (default 5,272 as the source simulates), or, when ``fill_height``
 is given, the count that fills the box to that height at solid fraction
@@ -43,7 +48,7 @@ The run, step by step: seeds placed without overlap in a loose column inside the
 (walls extended up to its top during the pour), settled by the kinetic-energy criterion
 (``fill_time_cap`` at most); the baffle removed; the run ends when the flow has stopped (the
 same criterion at two checks in a row, at least ``min_flow_time`` after the pull, over the
-seeds still in the test: those that fell past the disk into the catch are out of it) or at
+seeds still in the test: those falling past the disk to the sink are out of it) or at
 ``flow_time_cap``.  Measurement on every member sphere:
 
 * repose angle: the spheres inside the box, viewed along y (s = x), the free surface fitted
@@ -117,7 +122,8 @@ SETTINGS: dict[str, Setting] = {
     "disk_diameter": Setting(0.062, "m", "inner diameter of the disk"),
     "rim_height": Setting(0.020, "m", "rim height of the disk", lo=0.0, lo_open=False),
     "drop_height": Setting(0.060, "m", "disk surface below the funnel exit"),
-    "catch_depth": Setting(0.030, "m", "catch floor below the disk (spilled seeds)"),
+    "sink_depth": Setting(0.030, "m", "sink below the disk surface: seeds whose centre falls "
+                          "below it leave the simulation (spilled)"),
     "n_seeds": Setting(5272, "-", "number of seeds poured into the box", "int", 1, 10_000_000),
     "fill_height": Setting(None, "m", "if given: fill to this height instead of n_seeds "
                            "(count from fill_solid_fraction)", "float?"),
@@ -184,7 +190,7 @@ PRESETS: dict[str, dict] = {
     # the quickstart's device (studies/quickstart.yaml): 2-sphere seeds, a box 100 x 20 mm
     # filled to 80 mm (about 930 seeds), a 50 mm disk with a 5 mm rim (the few seeds that run
     # out pile up above it), seeds 50 times softer, 30 % of the Rayleigh time, the flow cut at
-    # 1.5 s: 12 s a run on one core, where full scale takes 16 minutes on two
+    # 1.5 s: 12-15 s a run on one core, where full scale takes about 14 minutes on two
     "reduced": {"n_spheres": 2, "box_length": 0.100, "count_scale": 0.4, "fill_height": 0.080,
                 "disk_diameter": 0.050, "rim_height": 0.005, "shear_modulus_scale": 0.02,
                 "time_step_fraction": 0.3, "flow_time_cap": 1.5, "fill_time_cap": 0.4},
@@ -269,7 +275,7 @@ class SeedBox:
 
     # ------------------------------------------------------------------ geometry
     def _walls(self, sim, wall, width, z_wall):
-        """Box (with the baffle), funnel, disk and catch floor; returns (baffle, layout)."""
+        """Box (with the baffle), funnel and disk; returns (baffle, layout)."""
         s = self.settings
         L, Wd, ho = s["box_length"], width, s["outlet_height"]
         Rect = dem.Rectangle
@@ -293,9 +299,8 @@ class SeedBox:
         z_disk = z_fbot - s["drop_height"]
         sim.add_wall(dem.Disk(radius=0.5 * s["disk_diameter"], center=(xf, 0.0, z_disk),
                               rim_height=s["rim_height"]), wall, name="disk")
-        sim.add_wall(dem.Plane(point=(0, 0, z_disk - s["catch_depth"]), normal=(0, 0, 1)), wall,
-                     name="catch_floor")
-        return baffle, {"funnel_x": xf, "funnel_bottom_z": z_fbot, "disk_z": z_disk}
+        return baffle, {"funnel_x": xf, "funnel_bottom_z": z_fbot, "disk_z": z_disk,
+                        "sink_z": z_disk - s["sink_depth"]}
 
     # ------------------------------------------------------------------ run
     def run(self, params: dict | None = None, seed: int = 0) -> LabResult:
@@ -357,9 +362,11 @@ class SeedBox:
 
         # pull the baffle; run until the flow has stopped
         baffle.remove_at(sim.time)
-        # seeds that fell past the disk (to the catch floor) are out of the test: neither
-        # response sees them, and one falling at 1 m/s carries the energy of 5,272 seeds at
-        # 14 mm/s: counted, it would hold a run whose slope and pile had long stopped
+        # seeds that fell past the disk are out of the test: neither response sees them, and
+        # one falling at 1 m/s carries the energy of 5,272 seeds at 14 mm/s: counted, it would
+        # hold a run whose slope and pile had long stopped.  At the sink they leave the
+        # simulation.
+        sim.add_recorder(s["check_interval"], lambda sm: sm.remove_below(lay["sink_z"]))
         flow_stopped = sim.run_until_settled(max_time=s["flow_time_cap"],
                                              min_time=s["min_flow_time"], above=lay["disk_z"],
                                              **settle)
@@ -395,7 +402,8 @@ class SeedBox:
                                f"{int(on_disk.sum())} spheres above the rim") from None
 
         k = n_elem // n
-        seed_of = np.repeat(np.arange(n), k)
+        n_left = sim.n_particles // k
+        seed_of = np.repeat(np.arange(n_left), k)
         def count(mask):
             return float(np.unique(seed_of[mask]).size)
         below_disk = P[:, 2] < lay["disk_z"]
@@ -407,14 +415,17 @@ class SeedBox:
             "sim_time": sim.time, "steps": float(steps), "time_step": dt,
             "wall_seconds": time.perf_counter() - t_wall,
             "engine_seconds": sim.stats.wall_seconds, "list_rebuilds": float(sim.stats.rebuilds),
-            "sphere_steps_per_second": n_elem * steps / max(sim.stats.wall_seconds, 1e-12),
+            "sphere_steps_per_second": (sim.stats.sphere_steps
+                                        / max(sim.stats.wall_seconds, 1e-12)),
             "n_seeds": float(n), "n_spheres_total": float(n_elem), "spheres_per_seed": float(k),
             "box_width_simulated": width, "pour_column_top": z_top,
             "fill_time": t_fill, "fill_settled": float(fill_settled), "fill_height": fill_height,
             "fill_solid_fraction": fill_solid_fraction,
             "flow_time": t_flow, "flow_stopped": float(flow_stopped),
             "seeds_in_box": count(in_box), "seeds_in_funnel": count(in_funnel),
-            "seeds_on_disk": count(disk_region), "seeds_spilled": count(below_disk),
+            "seeds_on_disk": count(disk_region),
+            "seeds_spilled": count(below_disk) + sim.stats.removed // k,
+            "seeds_removed": float(sim.stats.removed // k),
             "accumulation_pile_height": float(np.mean([v.height for v in accum.views])),
             "seed": float(seed),
         }

@@ -354,3 +354,63 @@ def test_snapshot_keeps_the_clumps(tmp_path):
     assert np.array_equal(snap["clump"], [0, 0, 0, 1, 1, 1, -1])
     assert np.allclose(snap["orientations"][3], q[1]) and np.allclose(snap["orientations"][6], [1, 0, 0, 0])
     assert np.allclose(snap["clumps"]["positions"], [[0, 0, 0], [0.02, 0, 0]])
+
+
+ROD_R = 2.0e-3
+ROD = SeedTemplate([[-2 * ROD_R, 0, 0], [0, 0, 0], [2 * ROD_R, 0, 0]], [ROD_R] * 3)
+
+
+def test_rolling_friction_lever_of_a_clump_is_measured_from_its_centre_of_mass():
+    """SPEC's rolling friction (type A): tau_i = -mu_r F_n R_i w_i/|w_i|, R_i the distance
+    from the particle's centre of mass to the contact point; a multi-sphere seed is one
+    particle.  A rod of three spheres spins about the vertical on a frictionless plane: each
+    end contact resists with the lever sqrt((2r)^2 + r^2), the middle one with r, so the
+    spin slows at mu_r (m g / 3) (2 sqrt(5) + 1) r / I_zz (1.82 times the rate with the
+    members' own radii as levers)."""
+    mu_r, g, w0 = 0.05, 9.81, 20.0
+    sim = dem.Simulation(gravity=(0.0, 0.0, -g), threads=1)
+    m = sim.add_material("m", density=1000.0, shear_modulus=1e7, poisson=0.3)
+    sim.set_interaction(m, m, restitution=0.3, friction=0.0, rolling_friction=mu_r,
+                        rolling_model="constant_torque")
+    sim.add_wall(dem.Plane(point=(0, 0, 0), normal=(0, 0, 1)), m)
+    sim.add_clumps(ROD, m, positions=[[0, 0, ROD_R]])
+    sim.set_time_step(0.2)
+    sim.run(0.05)                                   # come to rest on the plane
+    sim.clump_angular_velocities = [[0.0, 0.0, w0]]
+    t0 = sim.time
+    sim.run(0.05)
+    w1 = sim.clump_angular_velocities[0]
+    mass = sim.clump_masses[0]
+    i_zz = sorted(sim.clump_principal_inertia[0])[-1]     # a transverse axis of the rod
+    alpha = mu_r * mass * g / 3.0 * (2.0 * math.sqrt(5.0) + 1.0) * ROD_R / i_zz
+    assert (w0 - w1[2]) / (sim.time - t0) == pytest.approx(alpha, rel=0.01)
+    assert abs(w1[0]) < 1e-6 * w0 and abs(w1[1]) < 1e-6 * w0
+
+
+def test_rolling_torque_between_a_clump_member_and_a_sphere_uses_the_clump_lever():
+    """One step of a spinning rod pressed on two spheres, one under each end member (no
+    gravity, no sliding friction; symmetric, so the rod does not tip): each end member's
+    torque is -mu_r F_n^el sqrt((2r)^2 + a^2) about the spin axis (a = r - delta/2, the
+    member's centre to the contact point; the member's own lever a would give 0.45 of it);
+    the spheres, not turning, get none."""
+    mu_r, G, nu, delta0 = 0.05, 1e7, 0.3, 2e-5
+    sim = dem.Simulation(gravity=(0.0, 0.0, 0.0), threads=1)
+    m = sim.add_material("m", density=1000.0, shear_modulus=G, poisson=nu)
+    sim.set_interaction(m, m, restitution=0.5, friction=0.0, rolling_friction=mu_r,
+                        rolling_model="constant_torque")
+    sim.add_clumps(ROD, m, positions=[[0, 0, 0]], angular_velocities=[[0.0, 0.0, 10.0]])
+    z = -(2 * ROD_R - delta0)
+    sim.add_spheres(m, [[-2 * ROD_R, 0, z], [2 * ROD_R, 0, z]], ROD_R)
+    sim.set_time_step(0.2)
+    sim.run_steps(1)
+    E = 2 * G * (1 + nu)
+    e_eff = E / (2 * (1 - nu ** 2))
+    P, tau = sim.positions, sim.torques
+    for member, sphere in ((0, 3), (2, 4)):
+        # the loads are those of the positions after the step (the pair moved apart a bit)
+        delta = 2 * ROD_R - float(np.linalg.norm(P[member] - P[sphere]))
+        f_el = 4.0 / 3.0 * e_eff * math.sqrt(ROD_R / 2) * delta ** 1.5
+        lever = math.hypot(2 * ROD_R, ROD_R - delta / 2)
+        assert tau[member, 2] == pytest.approx(-mu_r * f_el * lever, rel=1e-6)
+        assert np.abs(tau[member, :2]).max() < 1e-6 * abs(tau[member, 2])
+        assert np.abs(tau[sphere]).max() == 0.0

@@ -103,6 +103,11 @@ def test_seed_box_run():
     assert info["seeds_in_box"] + info["seeds_in_funnel"] + info["seeds_on_disk"] \
         + info["seeds_spilled"] <= info["n_seeds"]
     assert info["seeds_on_disk"] > 50 and info["seeds_in_box"] > 0.4 * info["n_seeds"]
+    # the seeds that ran over the rim left the simulation at the sink; the snapshot holds the
+    # others, whole
+    k = int(info["spheres_per_seed"])
+    assert res.snapshot["positions"].shape[0] == k * (info["n_seeds"] - info["seeds_removed"])
+    assert 0 <= info["seeds_removed"] <= info["seeds_spilled"]
     for name in ("repose_angle", "accumulation_angle"):
         assert res.images[name][:4] == b"\x89PNG"
 
