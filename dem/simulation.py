@@ -39,6 +39,27 @@ _BOND_NPAR = 11
 BOND_STEP_FRACTION = 0.5     # set_time_step's default share of the bond critical step
 
 
+def _finite_height(value, message: str) -> float:
+    """value as a finite float (m), or DemInputError(message.format(value))."""
+    try:
+        z = float(value)
+    except (TypeError, ValueError):
+        z = math.nan
+    if not math.isfinite(z):
+        raise DemInputError(message.format(value))
+    return z
+
+
+def _compact_rows(start, keep, keep_entry):
+    """A CSR list (row starts `start`) without the rows of particles not kept and without
+    the entries `keep_entry` (bool per entry, or True) drops: (new start, entry mask)."""
+    n = start.shape[0] - 1
+    rows = np.repeat(np.arange(n), np.diff(start))
+    entry = keep[rows] & keep_entry
+    counts = np.bincount(rows[entry], minlength=n)[keep]
+    return np.concatenate([[0], np.cumsum(counts)]).astype(np.int64), entry
+
+
 @dataclass
 class RunStats:
     steps: int = 0
@@ -364,8 +385,10 @@ class Simulation:
                 idx = np.flatnonzero(arr)
             else:
                 idx = arr.reshape(-1)
-                if idx.size and (not np.issubdtype(idx.dtype, np.integer)
-                                 or idx.min() < 0 or idx.max() >= size):
+                if idx.size == 0:
+                    continue
+                if (not np.issubdtype(idx.dtype, np.integer)
+                        or idx.min() < 0 or idx.max() >= size):
                     raise DemInputError(f"remove: {what} indices must be integers in "
                                         f"[0, {size - 1}]")
             if what == "spheres":
@@ -384,18 +407,12 @@ class Simulation:
         new_index[gone] = -1
         # pair list: rows of the kept spheres, entries to kept spheres; the map is monotone,
         # so rows stay sorted by j and the history rows move with their entries
-        rows = np.repeat(np.arange(n), np.diff(self._start))
-        entry = keep[rows] & keep[self._nbr] if self._nbr.size else np.zeros(0, bool)
-        counts = np.bincount(rows[entry], minlength=n)[keep]
-        self._start = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+        self._start, entry = _compact_rows(self._start, keep, keep[self._nbr])
         self._nbr = new_index[self._nbr[entry]].astype(np.int64)
         self._hist = self._hist[entry]
         if self._hroll.shape[0] == entry.shape[0]:
             self._hroll = self._hroll[entry]
-        wrows = np.repeat(np.arange(n), np.diff(self._wstart))
-        went = keep[wrows]
-        wcounts = np.bincount(wrows[went], minlength=n)[keep]
-        self._wstart = np.concatenate([[0], np.cumsum(wcounts)]).astype(np.int64)
+        self._wstart, went = _compact_rows(self._wstart, keep, True)
         self._welem = self._welem[went]
         for name in ("_pos", "_vel", "_omg", "_rad", "_mass", "_inertia", "_mat", "_force",
                      "_torque", "_pos_build", "_wslot", "_wnslot", "_whist", "_rel", "_roff"):
@@ -432,13 +449,7 @@ class Simulation:
     def remove_below(self, z: float) -> int:
         """Remove the free spheres and the clumps whose centre is below height z (m), as a
         sink under a device: returns the number of spheres removed."""
-        try:
-            z = float(z)
-            ok = math.isfinite(z)
-        except (TypeError, ValueError):
-            ok = False
-        if not ok:
-            raise DemInputError(f"remove_below: z = {z!r} must be a finite height (m)")
+        z = _finite_height(z, "remove_below: z = {!r} must be a finite height (m)")
         free = (self._body < 0) & (self._pos[:, 2] < z)
         return self.remove(spheres=free, clumps=self._bpos[:, 2] < z)
 
@@ -699,13 +710,7 @@ class Simulation:
         if not float(max_time) > 0:
             raise DemInputError(f"max_time = {max_time!r} must be > 0 (s)")
         if above is not None:
-            try:
-                ok = math.isfinite(float(above))
-            except (TypeError, ValueError):
-                ok = False
-            if not ok:
-                raise DemInputError(f"above = {above!r} must be a finite height (m) or None")
-            above = float(above)
+            above = _finite_height(above, "above = {!r} must be a finite height (m) or None")
         self._prepare()
         check = check_every or max(50 * self._dt, 0.01)
         t_end = self.time + float(max_time)

@@ -132,4 +132,5 @@ def test_bad_removals_are_named():
         sim.remove(clumps=[1])
     with pytest.raises(dem.DemInputError, match=r"remove_below: z = 'floor' must be a finite"):
         sim.remove_below("floor")
-    assert sim.remove() == 0 and sim.n_particles == 4
+    assert sim.remove() == 0 and sim.remove(spheres=[], clumps=[]) == 0
+    assert sim.n_particles == 4
