@@ -21,6 +21,7 @@ Command lines (from the repository root)::
     .venv/bin/python benchmarks/bench_labtests.py                       # reduced, then full (~30 min,
                                                                         # 27 of them Study B full)
     .venv/bin/python benchmarks/bench_labtests.py --fidelity reduced    # the quickstart cases only
+    .venv/bin/python benchmarks/bench_labtests.py --fidelity small --tests seed_box   # trend device
     .venv/bin/python benchmarks/bench_labtests.py --tests cylinder_lift --fidelity full --threads 2
     .venv/bin/python benchmarks/bench_labtests.py --tests seed_box --fidelity reduced --threads 1 \
         --skin 0.5,1,1.5       # the Verlet skin: same responses, fewer list rebuilds
@@ -81,18 +82,21 @@ def main(argv=None):
     print("-" * len(head))
     rows = []
     for fid, name, skin in [(f, n, k) for f in fids for n in names for k in skins]:
+        if fid not in sys.modules[TESTS[name].__module__].PRESETS:
+            continue                          # e.g. "small": a seed-box preset only
         extra = {} if skin is None else {"skin_factor": skin}
         test = TESTS[name](fidelity=fid, threads=threads, **extra)
         res = test.run({}, seed=args.seed)
         i = res.info
-        target = TARGET_S[(name, fid)]
-        ok = "ok" if i["wall_seconds"] < target else "MISS"
+        target = TARGET_S.get((name, fid))       # the small seed box has no target
+        ok = "-" if target is None else ("ok" if i["wall_seconds"] < target else "MISS")
         resp = ", ".join(f"{k} {v:.2f}" for k, v in res.responses.items())
         line = (f"{name:<14} {fid:<8} {test.settings['skin_factor']:>4.2g} {int(i['n_seeds']):>6} "
                 f"{int(i['spheres_per_seed']):>8} {int(i['n_spheres_total']):>7} "
                 f"{i['time_step']:>9.3g} {i['sim_time']:>7.3f} {int(i['steps']):>7} "
                 f"{i['wall_seconds']:>8.1f} {i['engine_seconds']:>7.1f} "
-                f"{i['sphere_steps_per_second']:>11.3g} {ok:>4} <{target:g}s  {resp}")
+                f"{i['sphere_steps_per_second']:>11.3g} {ok:>4} "
+                f"{'none' if target is None else f'<{target:g}s':>5}  {resp}")
         print(line, flush=True)
         phases = {k: v for k, v in i.items() if k.endswith("_time") and k != "sim_time"}
         print("    phases (simulated s): " + ", ".join(f"{k} {v:.3f}" for k, v in phases.items())

@@ -1,7 +1,9 @@
 #!/usr/bin/env python3
 """Do the virtual lab tests respond to friction as piles do?  A printed table.
 
-Each test runs at the quickstart's reduced fidelity (multi-sphere seeds) with one parameter
+Each test runs at a reduced fidelity (multi-sphere seeds; the cylinder lift at its
+``reduced`` preset, the seed box at its ``small`` preset: the quickstart's seeds in a box whose
+flow stops, see dem/labtests/seed_box.py; ``--fidelity`` picks another) with one parameter
 at a time set to three levels over Study B's screening ranges, the others at the test's
 defaults:
 
@@ -15,8 +17,9 @@ and rolling friction 0), which must spread flat (< 5 deg).
 
 Command lines (from the repository root)::
 
-    .venv/bin/python benchmarks/labtest_trends.py                        # both tests, 2 reps (~15 min)
-    .venv/bin/python benchmarks/labtest_trends.py --tests seed_box --reps 1
+    .venv/bin/python benchmarks/labtest_trends.py                        # both tests, 2 reps (~10 min)
+    .venv/bin/python benchmarks/labtest_trends.py --tests seed_box --reps 3 --threads 1 \
+        --factors friction_seed_seed          # 9 runs of the small seed box, about 3.5 min
 """
 from __future__ import annotations
 
@@ -32,6 +35,7 @@ import numpy as np  # noqa: E402
 from dem.labtests import CylinderLift, SeedBox  # noqa: E402
 
 TESTS = {"cylinder_lift": CylinderLift, "seed_box": SeedBox}
+FIDELITY = {"cylinder_lift": "reduced", "seed_box": "small"}
 LEVELS = {"friction_seed_seed": (0.10, 0.30, 0.50),
           "rolling_friction_seed_seed": (0.01, 0.09, 0.17)}
 FRICTIONLESS = {"friction_seed_seed": 0.0, "rolling_friction_seed_seed": 0.0,
@@ -49,13 +53,17 @@ def main(argv=None):
     ap.add_argument("--first-seed", type=int, default=1, help="replicates use seeds first..first+reps-1")
     ap.add_argument("--threads", type=int, default=None)
     ap.add_argument("--factors", default=",".join(LEVELS))
+    ap.add_argument("--fidelity", default=None,
+                    help="preset of every test (default: cylinder_lift reduced, seed_box small)")
     args = ap.parse_args(argv)
     names = [t.strip() for t in args.tests.split(",") if t.strip()]
     factors = [f.strip() for f in args.factors.split(",") if f.strip()]
     seeds = list(range(args.first_seed, args.first_seed + args.reps))
     all_ok = True
     t_all = time.perf_counter()
-    print(f"# labtest_trends: fidelity reduced, replicates {seeds}, threads {args.threads or 'default'}")
+    fid = {n: args.fidelity or FIDELITY[n] for n in names}
+    print(f"# labtest_trends: fidelity {', '.join(f'{n} {f}' for n, f in fid.items())}, "
+          f"replicates {seeds}, threads {args.threads or 'default'}")
     print(f"{'test':<14} {'factor':<27} {'level':>6}  {'response':<20} {'mean':>7} {'sd':>6}  runs (deg)")
     for name in names:
         cls = TESTS[name]
@@ -69,7 +77,7 @@ def main(argv=None):
                 all_ok &= ok
                 print(f"{name:<14} {'frictionless spheres':<27} {0:>6.2f}  {k:<20} {v:>7.2f} "
                       f"{'':>6}  {'< 5 deg: ok' if ok else '< 5 deg: FAILED'}", flush=True)
-        test = cls(fidelity="reduced", threads=args.threads)
+        test = cls(fidelity=fid[name], threads=args.threads)
         for factor in factors:
             means: dict[str, list] = {}
             for level in LEVELS[factor]:

@@ -109,6 +109,7 @@ class Simulation:
         self._mat = np.zeros(n, np.int64)
         self._force = np.zeros((n, 3))
         self._torque = np.zeros((n, 3))
+        self._rollm = np.zeros(n)           # type-A rolling resistance, N m (see torques)
         self._pos_build = np.zeros((n, 3))
         self._start = np.zeros(1, np.int64)
         self._nbr = np.zeros(0, np.int64)
@@ -147,6 +148,7 @@ class Simulation:
         self._binert = np.zeros((0, 3))
         self._bforce = np.zeros((0, 3))
         self._btorque = np.zeros((0, 3))
+        self._broll = np.zeros(0)
         self._checked_upto = 0
         self._forces_valid = False
         self._walls_dirty = True
@@ -258,6 +260,7 @@ class Simulation:
         self._mat = cat([self._mat, np.full(n, mat.index, np.int64)])
         self._force = cat([self._force, np.zeros((n, 3))])
         self._torque = cat([self._torque, np.zeros((n, 3))])
+        self._rollm = cat([self._rollm, np.zeros(n)])
         self._pos_build = cat([self._pos_build, P])
         self._wslot = cat([self._wslot, np.full((n, _KW), -1, np.int64)])
         self._wnslot = cat([self._wnslot, np.zeros(n, np.int64)])
@@ -358,6 +361,7 @@ class Simulation:
         self._binert = cat([self._binert, binert])
         self._bforce = cat([self._bforce, np.zeros((n, 3))])
         self._btorque = cat([self._btorque, np.zeros((n, 3))])
+        self._broll = cat([self._broll, np.zeros(n)])
         return np.arange(nb0, nb0 + n)
 
     def remove(self, spheres=None, clumps=None) -> int:
@@ -415,7 +419,8 @@ class Simulation:
         self._wstart, went = _compact_rows(self._wstart, keep, True)
         self._welem = self._welem[went]
         for name in ("_pos", "_vel", "_omg", "_rad", "_mass", "_inertia", "_mat", "_force",
-                     "_torque", "_pos_build", "_wslot", "_wnslot", "_whist", "_rel", "_roff"):
+                     "_torque", "_rollm", "_pos_build", "_wslot", "_wnslot", "_whist", "_rel",
+                     "_roff"):
             setattr(self, name, getattr(self, name)[keep])
         if self._whroll.shape[0] == n:
             self._whroll = self._whroll[keep]
@@ -435,7 +440,7 @@ class Simulation:
             new_body = np.cumsum(bkeep) - 1
             self._body = np.where(body >= 0, new_body[np.maximum(body, 0)], -1).astype(np.int64)
             for name in ("_bpos", "_bvel", "_bang", "_bquat", "_bqt", "_bmass", "_binert",
-                         "_bforce", "_btorque"):
+                         "_bforce", "_btorque", "_broll"):
                 setattr(self, name, getattr(self, name)[bkeep])
             rng = self._brange[bkeep]
             lo = new_index[rng[:, 0]]
@@ -626,14 +631,16 @@ class Simulation:
         out = kern.advance(
             int(nsteps), self.time, self._dt, self._forces_valid, self.gravity, self.skin,
             self._pos, self._vel, self._omg, self._rad, self._mass, self._inertia, self._mat,
-            self._force, self._torque, self._table, self._start, self._nbr, self._hist, hroll,
+            self._force, self._torque, self._rollm, self._table, self._start, self._nbr,
+            self._hist, hroll,
             self._pos_build, self._etype, self._eparam, self._ewall, self._wstate, self._wmat,
             self._wvel_t, self._wvel_v, self._wnseg, self._wremove, self._waxis, self._womega,
             self._wextent, self._wbuild, self._wstart, self._welem, self._wslot, self._wnslot,
             self._whist,
             whroll, self._wforce, self._wtorque, nthreads, need_hroll, self._stats,
             self._body, self._brange, self._bpos, self._bvel, self._bang, self._bquat,
-            self._bmass, self._binert, self._bforce, self._btorque, self._rel, self._roff,
+            self._bmass, self._binert, self._bforce, self._btorque, self._broll, self._rel,
+            self._roff,
             self._bd_i, self._bd_j, self._bd_par, self._bd_state, self._bd_flag, self._bd_time)
         self.time, self._start, self._nbr, self._hist, hroll, self._wstart, self._welem = out
         if need_hroll:
@@ -1066,7 +1073,15 @@ class Simulation:
 
     @property
     def torques(self) -> np.ndarray:
-        return self._torque.copy()
+        """Total torque on each sphere at the last step (N m), about its centre.  The type-A
+        rolling resistance (magnitude M, applied by the integrator so that it can stop a
+        rotation but never reverse it) is included as -M w / |w| with the angular velocity w
+        at the end of the step, and as 0 for a sphere that does not turn."""
+        tau = self._torque.copy()
+        w = np.linalg.norm(self._omg, axis=1)
+        turning = (w > 0) & (self._rollm > 0)
+        tau[turning] -= (self._rollm[turning] / w[turning])[:, None] * self._omg[turning]
+        return tau
 
     @property
     def material_ids(self) -> np.ndarray:
@@ -1163,7 +1178,8 @@ class Simulation:
         """The ordered engines of one step, as run."""
         m = self.contact_model
         return [
-            "1. integrate: half kick (v += dt/2 F/m, w += dt/2 T/I) and drift (x += dt v)",
+            "1. integrate: half kick (v += dt/2 F/m, w += dt/2 T/I, then the type-A rolling "
+            "resistance against w, at most stopping it) and drift (x += dt v)",
             "2. walls: move by their velocity schedule and rotation; remove at removal time",
             f"3. neighbours: cell-binned half Verlet list, skin {self.skin if self.skin else 'auto'} m, "
             "rebuilt when displacements could close the skin; contact history carried over",

@@ -3,7 +3,7 @@
 Signature of every rolling law:
 
     law(hroll, k, nx, ny, nz, wix, wiy, wiz, wjx, wjy, wjz, ai, aj, r_eff,
-        mu_r, eta_r, i_roll, fn_el, k_n, dt) -> (tix, tiy, tiz, tjx, tjy, tjz)
+        mu_r, eta_r, i_roll, fn_el, k_n, dt) -> (tix, tiy, tiz, tjx, tjy, tjz, m_i, m_j)
 
 hroll is a (M, 3) float64 array of accumulated rolling torque (N m, used by the spring
 model only) and k the row of this contact; w_i, w_j the angular velocities (rad/s) of i and
@@ -13,7 +13,10 @@ a multi-sphere seed is one particle); r_eff the effective radius (m); mu_r the r
 rolling viscous damping ratio and i_roll the equivalent rolling inertia (kg m^2, spring model
 only); fn_el the
 elastic normal force (N) and k_n the normal tangent stiffness (N/m).  The torque on j is
-discarded for wall contacts.
+discarded for wall contacts.  m_i, m_j >= 0 (N m) are the magnitudes of a Coulomb-type
+rolling resistance that opposes each body's own rotation and that the integrator applies
+(type A, :func:`constant_torque`; 0 for the other laws, whose torques are the six first
+values).
 """
 import math
 
@@ -24,7 +27,7 @@ from numba import njit
 def no_rolling(hroll, k, nx, ny, nz, wix, wiy, wiz, wjx, wjy, wjz, ai, aj, r_eff,
                mu_r, eta_r, i_roll, fn_el, k_n, dt):
     """No rolling resistance."""
-    return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
 
 
 @njit(cache=True, error_model="numpy", inline="always", fastmath=True)
@@ -33,29 +36,19 @@ def constant_torque(hroll, k, nx, ny, nz, wix, wiy, wiz, wjx, wjy, wjz, ai, aj, 
     """Type A, constant directional torque on each body (SPEC; the commercial package's form).
 
     tau_i = -mu_r F_n R_i w_i / |w_i|, R_i the distance from i's centre of mass (a clump's
-    for a member sphere) to the contact point; likewise for j with its own angular velocity.  Known to make piles oscillate
-    slightly at rest (the torque never vanishes while the body turns).
+    for a member sphere) to the contact point; likewise for j with its own angular velocity.
+    Returned as the magnitudes mu_r F_n R_i and mu_r F_n R_j: the integrator applies the sum
+    over a body's contacts against its rotation (kernels/contact_loops.py `_spin_kick`,
+    kernels/bodies.py `_roll_resist`), so that within a half step it can at most stop the
+    rotation, never reverse it.  The law is set-valued at w = 0, as Coulomb friction is at
+    zero slip: applied explicitly with the direction w_i / |w_i| of the last force
+    evaluation, the torque flips every step on a body at rest, which then rocks and, on a
+    slope, creeps (the quickstart's box slope still trickled seeds 4 s after the pull; with
+    this form it stopped).  While a body turns faster than one half step's resistance can
+    stop, the result is the explicit law's.
     """
     f = mu_r * fn_el
-    tix = 0.0
-    tiy = 0.0
-    tiz = 0.0
-    tjx = 0.0
-    tjy = 0.0
-    tjz = 0.0
-    wi = math.sqrt(wix * wix + wiy * wiy + wiz * wiz)
-    if wi > 0.0:
-        s = -f * ai / wi
-        tix = s * wix
-        tiy = s * wiy
-        tiz = s * wiz
-    wj = math.sqrt(wjx * wjx + wjy * wjy + wjz * wjz)
-    if wj > 0.0:
-        s = -f * aj / wj
-        tjx = s * wjx
-        tjy = s * wjy
-        tjz = s * wjz
-    return tix, tiy, tiz, tjx, tjy, tjz
+    return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, f * ai, f * aj
 
 
 @njit(cache=True, error_model="numpy", inline="always", fastmath=True)
@@ -78,8 +71,8 @@ def cdt(hroll, k, nx, ny, nz, wix, wiy, wiz, wjx, wjy, wjz, ai, aj, r_eff,
         tx -= tn * nx
         ty -= tn * ny
         tz -= tn * nz
-        return tx, ty, tz, -tx, -ty, -tz
-    return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+        return tx, ty, tz, -tx, -ty, -tz, 0.0, 0.0
+    return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
 
 
 @njit(cache=True, error_model="numpy", inline="always", fastmath=True)
@@ -129,7 +122,7 @@ def epsd(hroll, k, nx, ny, nz, wix, wiy, wiz, wjx, wjy, wjz, ai, aj, r_eff,
     tx = mx - cr * wrx
     ty = my - cr * wry
     tz = mz - cr * wrz
-    return tx, ty, tz, -tx, -ty, -tz
+    return tx, ty, tz, -tx, -ty, -tz, 0.0, 0.0
 
 
 ROLLING_LAWS = {"none": "no_rolling", "constant_torque": "constant_torque", "cdt": "cdt",

@@ -43,6 +43,30 @@ def _omega(R, L0, L1, L2, I0, I1, I2):
 
 
 @njit(inline="always")
+def _roll_resist(L0, L1, L2, mroll, h, R, I0, I1, I2):
+    """Angular momentum (world frame) after the type-A rolling resistance of magnitude mroll
+    (N m, the sum over the body's contacts) over a half step h: a torque -mroll u along the
+    body's rotation u = w / |w|, cut so that it can at most stop the rotation about u
+    (w_new . u >= 0), never reverse it: the Coulomb-type law applied implicitly (see
+    dem/contact/rolling.py, constant_torque).  R: the orientation, I0..I2 the principal
+    moments."""
+    w0, w1, w2 = _omega(R, L0, L1, L2, I0, I1, I2)
+    w = math.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
+    if w == 0.0:
+        return L0, L1, L2
+    u0, u1, u2 = w0 / w, w1 / w, w2 / w
+    # dw . u per unit angular impulse along u: u^T I^-1 u, in the body frame
+    b0 = R[0] * u0 + R[3] * u1 + R[6] * u2
+    b1 = R[1] * u0 + R[4] * u1 + R[7] * u2
+    b2 = R[2] * u0 + R[5] * u1 + R[8] * u2
+    q = b0 * b0 / I0 + b1 * b1 / I1 + b2 * b2 / I2
+    dl = h * mroll
+    if dl * q > w:
+        dl = w / q
+    return L0 - dl * u0, L1 - dl * u1, L2 - dl * u2
+
+
+@njit(inline="always")
 def _cos_sin(x):
     """(cos x, sin x).  Per step a body turns by a small angle (|x| ~ 1e-3 rad), where a
     short Taylor series is exact to rounding: to x^5 / x^6 for |x| <= 0.005 and to x^9 /
@@ -109,14 +133,17 @@ def _free_rotation(b, dt, bquat, bang, binert):
 
 @njit(cache=True, error_model="numpy", parallel=True, fastmath=True)
 def body_update(mode, dt, gravity, brange, bpos, bvel, bang, bquat, bmass, binert, bforce,
-                btorque, rel, roff, pos, vel, omg, force, torque, pos_build, bmaxdisp):
+                btorque, broll, rel, roff, pos, vel, omg, force, torque, rollm, pos_build,
+                bmaxdisp):
     """Sum member loads into each body and integrate, as particle_update does for spheres.
 
     mode 0: loads only; 1: loads, then the final half kick of the step; 2: loads, final
     half kick, then the next step's half kick, rotation and drift (fused); 3: the first half
     kick, rotation and drift of a run from the stored loads (no summation).  Members get
     the body's motion: x = X + R r, v = V + w x (R r), w.  bmaxdisp (nb,) gets each body's
-    largest member displacement^2 since the last list build.
+    largest member displacement^2 since the last list build.  broll (nb,) gets the sum of
+    the members' type-A rolling resistance rollm (N m; a couple, no lever), applied by
+    _roll_resist after each kick of the angular momentum.
     """
     nb = bpos.shape[0]
     h = 0.5 * dt
@@ -129,8 +156,10 @@ def body_update(mode, dt, gravity, brange, bpos, bvel, bang, bquat, bmass, biner
             tx = 0.0
             ty = 0.0
             tz = 0.0
+            mr = 0.0
             X, Y, Z = bpos[b, 0], bpos[b, 1], bpos[b, 2]
             for i in range(brange[b, 0], brange[b, 1]):
+                mr += rollm[i]
                 gx, gy, gz = force[i, 0], force[i, 1], force[i, 2]
                 rx, ry, rz = pos[i, 0] - X, pos[i, 1] - Y, pos[i, 2] - Z
                 fx += gx
@@ -145,12 +174,17 @@ def body_update(mode, dt, gravity, brange, bpos, bvel, bang, bquat, bmass, biner
             btorque[b, 0] = tx
             btorque[b, 1] = ty
             btorque[b, 2] = tz
+            broll[b] = mr
         if mode == 0:
             continue
         fx, fy, fz = bforce[b, 0], bforce[b, 1], bforce[b, 2]
         tx, ty, tz = btorque[b, 0], btorque[b, 1], btorque[b, 2]
         im = h / m
         nkick = 1 if mode == 1 or mode == 3 else 2
+        mr = broll[b]
+        R = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        if mr > 0.0:    # the orientation at which the loads were evaluated
+            R = quat_to_matrix(bquat[b, 0], bquat[b, 1], bquat[b, 2], bquat[b, 3])
         for _ in range(nkick):
             bvel[b, 0] += fx * im
             bvel[b, 1] += fy * im
@@ -158,6 +192,10 @@ def body_update(mode, dt, gravity, brange, bpos, bvel, bang, bquat, bmass, biner
             bang[b, 0] += tx * h
             bang[b, 1] += ty * h
             bang[b, 2] += tz * h
+            if mr > 0.0:
+                bang[b, 0], bang[b, 1], bang[b, 2] = _roll_resist(
+                    bang[b, 0], bang[b, 1], bang[b, 2], mr, h, R, binert[b, 0], binert[b, 1],
+                    binert[b, 2])
         moved = mode >= 2
         if moved:
             _free_rotation(b, dt, bquat, bang, binert)

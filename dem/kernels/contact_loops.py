@@ -51,11 +51,31 @@ def _lever(roff, i, a, ux, uy, uz):
     return math.sqrt(ox * ox + oy * oy + oz * oz)
 
 
+@njit(inline="always")
+def _spin_kick(wx, wy, wz, tx, ty, tz, mroll, ii):
+    """Half kick of a sphere's spin: by the torque (tx, ty, tz), then by the type-A rolling
+    resistance of magnitude mroll (N m, the sum over its contacts), ii = (dt / 2) / I.  The
+    resistance opposes the spin it finds and can at most stop it within the half step: the
+    Coulomb-type law applied implicitly (see dem/contact/rolling.py, constant_torque)."""
+    wx += tx * ii
+    wy += ty * ii
+    wz += tz * ii
+    if mroll > 0.0:
+        w = math.sqrt(wx * wx + wy * wy + wz * wz)
+        d = mroll * ii
+        s = 1.0 - d / w if w > d else 0.0
+        wx *= s
+        wy *= s
+        wz *= s
+    return wx, wy, wz
+
+
 @njit(cache=True, error_model="numpy", parallel=True, fastmath=True)
 def pair_forces(pos, vel, omg, rad, mass, mat, start, nbr, hist, hroll, chunks, table,
                 dt, ftbuf, counts, cidx, crow, cgeo, roff):
-    """Forces and torques of every pair in contact, into per-chunk buffers ftbuf (T, N, 6):
-    force in columns 0-2, torque in 3-5 (one cache line per particle and contact side).
+    """Forces and torques of every pair in contact, into per-chunk buffers ftbuf (T, N, 8):
+    force in columns 0-2, torque in 3-5, the magnitude of the type-A rolling resistance in 6
+    (applied by the integrator), 7 unused (one 64-byte line per particle and contact side).
 
     Two passes per chunk: a branch-free sweep of the Verlet list that writes the indices of
     the touching pairs into cidx/crow (half of the list entries touch, at random, so a
@@ -140,7 +160,7 @@ def pair_forces(pos, vel, omg, rad, mass, mat, start, nbr, hist, hroll, chunks, 
             i_roll = 1.0 / (1.0 / (1.4 * mass[i] * ai * ai) + 1.0 / (1.4 * mass[j] * aj * aj))
             li = _lever(roff, i, ai, -nx, -ny, -nz)
             lj = _lever(roff, j, aj, nx, ny, nz)
-            tix, tiy, tiz, tjx, tjy, tjz = rolling_law(
+            tix, tiy, tiz, tjx, tjy, tjz, mri, mrj = rolling_law(
                 hroll, k, nx, ny, nz, omg[i, 0], omg[i, 1], omg[i, 2], omg[j, 0], omg[j, 1],
                 omg[j, 2], li, lj, r_eff, table[mi, mj, MU_R], table[mi, mj, ETA_R], i_roll,
                 fn_el, kn, dt)
@@ -163,10 +183,12 @@ def pair_forces(pos, vel, omg, rad, mass, mat, start, nbr, hist, hroll, chunks, 
             fb[j, 3] += tjx - aj * cx
             fb[j, 4] += tjy - aj * cy
             fb[j, 5] += tjz - aj * cz
+            fb[i, 6] += mri
+            fb[j, 6] += mrj
 
 
 @njit(cache=True, error_model="numpy", parallel=True, fastmath=True)
-def particle_update(mode, pos, vel, omg, rad, mass, inertia, mat, force, torque, ftbuf,
+def particle_update(mode, pos, vel, omg, rad, mass, inertia, mat, force, torque, rollm, ftbuf,
                     gravity, dt, wstart, welem, etype, eparam, ewall, wstate, wmat, table,
                     wslot, wnslot, whist, whroll, wforce_buf, wtorque_buf, pchunks, counts,
                     pos_build, maxdisp, cand, cand_f, body, roff):
@@ -175,7 +197,8 @@ def particle_update(mode, pos, vel, omg, rad, mass, inertia, mat, force, torque,
     mode 0: forces only; 1: forces then final half kick; 2: final half kick, then the next
     step's half kick and drift (fused), tracking the displacement since the last list build.
     Clump members (body[i] >= 0) get their contact loads only (no gravity, no motion):
-    bodies.body_update sums them into the body and moves the members.
+    bodies.body_update sums them into the body and moves the members.  rollm (N,) gets the
+    magnitude of each sphere's type-A rolling resistance (N m), which the kicks apply.
     """
     nchunk = pchunks.shape[0] - 1
     nbuf = ftbuf.shape[0]
@@ -202,6 +225,7 @@ def particle_update(mode, pos, vel, omg, rad, mass, inertia, mat, force, torque,
             tx = 0.0
             ty = 0.0
             tz = 0.0
+            mr = 0.0
             for b in range(nbuf):
                 fx += ftbuf[b, i, 0]
                 fy += ftbuf[b, i, 1]
@@ -209,7 +233,8 @@ def particle_update(mode, pos, vel, omg, rad, mass, inertia, mat, force, torque,
                 tx += ftbuf[b, i, 3]
                 ty += ftbuf[b, i, 4]
                 tz += ftbuf[b, i, 5]
-                for d in range(6):
+                mr += ftbuf[b, i, 6]
+                for d in range(7):
                     ftbuf[b, i, d] = 0.0
             # ---- wall contacts: gather, drop duplicates across mesh edges, then forces
             ri = rad[i]
@@ -315,7 +340,7 @@ def particle_update(mode, pos, vel, omg, rad, mass, inertia, mat, force, torque,
                 ftx, fty, ftz = tangential_law(whist2, row, nx, ny, nz, vtx, vty, vtz, delta, ri,
                                                mi, table[pm, pw, G_EFF], table[pm, pw, DAMP_T],
                                                table[pm, pw, MU], fn, dt)
-                tix, tiy, tiz, tjx, tjy, tjz = rolling_law(
+                tix, tiy, tiz, tjx, tjy, tjz, mri, mrj = rolling_law(
                     whroll2, row, nx, ny, nz, omg[i, 0], omg[i, 1], omg[i, 2], owx, owy, owz,
                     _lever(roff, i, dist, -nx, -ny, -nz), 0.0, ri, table[pm, pw, MU_R],
                     table[pm, pw, ETA_R], 1.4 * mi * dist * dist, fn_el, kn, dt)
@@ -331,6 +356,14 @@ def particle_update(mode, pos, vel, omg, rad, mass, inertia, mat, force, torque,
                 tx += tix - dist * cx
                 ty += tiy - dist * cy
                 tz += tiz - dist * cz
+                if mri > 0.0:
+                    # type A: -mri along the particle's spin; the wall takes the opposite
+                    mr += mri
+                    wsp = math.sqrt(omg[i, 0] ** 2 + omg[i, 1] ** 2 + omg[i, 2] ** 2)
+                    if wsp > 0.0:
+                        tix -= mri * omg[i, 0] / wsp
+                        tiy -= mri * omg[i, 1] / wsp
+                        tiz -= mri * omg[i, 2] / wsp
                 # reaction on the wall: force, and torque about the wall's reference point
                 wfb[w, 0] -= cfx
                 wfb[w, 1] -= cfy
@@ -358,6 +391,7 @@ def particle_update(mode, pos, vel, omg, rad, mass, inertia, mat, force, torque,
                 torque[i, 0] = tx
                 torque[i, 1] = ty
                 torque[i, 2] = tz
+                rollm[i] = mr
             if mode == 0 or not free:
                 continue
             # ---- velocity Verlet: final half kick of this step
@@ -366,18 +400,16 @@ def particle_update(mode, pos, vel, omg, rad, mass, inertia, mat, force, torque,
             vel[i, 0] += fx * im
             vel[i, 1] += fy * im
             vel[i, 2] += fz * im
-            omg[i, 0] += tx * ii
-            omg[i, 1] += ty * ii
-            omg[i, 2] += tz * ii
+            omg[i, 0], omg[i, 1], omg[i, 2] = _spin_kick(omg[i, 0], omg[i, 1], omg[i, 2],
+                                                         tx, ty, tz, mr, ii)
             if mode == 1:
                 continue
             # ---- next step: half kick and drift
             vel[i, 0] += fx * im
             vel[i, 1] += fy * im
             vel[i, 2] += fz * im
-            omg[i, 0] += tx * ii
-            omg[i, 1] += ty * ii
-            omg[i, 2] += tz * ii
+            omg[i, 0], omg[i, 1], omg[i, 2] = _spin_kick(omg[i, 0], omg[i, 1], omg[i, 2],
+                                                         tx, ty, tz, mr, ii)
             pos[i, 0] += dt * vel[i, 0]
             pos[i, 1] += dt * vel[i, 1]
             pos[i, 2] += dt * vel[i, 2]
@@ -392,8 +424,8 @@ def particle_update(mode, pos, vel, omg, rad, mass, inertia, mat, force, torque,
 
 
 @njit(cache=True, error_model="numpy", parallel=True)
-def kick_drift(pos, vel, omg, mass, inertia, force, torque, dt, pchunks, pos_build, maxdisp,
-               body):
+def kick_drift(pos, vel, omg, mass, inertia, force, torque, rollm, dt, pchunks, pos_build,
+               maxdisp, body):
     """First half kick and drift of a step (only at the start of a run() call); clump
     members are moved by bodies.body_update."""
     h = 0.5 * dt
@@ -404,9 +436,11 @@ def kick_drift(pos, vel, omg, mass, inertia, force, torque, dt, pchunks, pos_bui
                 continue
             im = h / mass[i]
             ii = h / inertia[i]
+            omg[i, 0], omg[i, 1], omg[i, 2] = _spin_kick(omg[i, 0], omg[i, 1], omg[i, 2],
+                                                         torque[i, 0], torque[i, 1],
+                                                         torque[i, 2], rollm[i], ii)
             for d in range(3):
                 vel[i, d] += force[i, d] * im
-                omg[i, d] += torque[i, d] * ii
                 pos[i, d] += dt * vel[i, d]
             ex = pos[i, 0] - pos_build[i, 0]
             ey = pos[i, 1] - pos_build[i, 1]
@@ -504,16 +538,18 @@ def _particle_chunks(wstart, nchunks):
 
 @njit(cache=True, error_model="numpy")
 def advance(nsteps, t, dt, forces_valid, gravity, skin, pos, vel, omg, rad, mass, inertia,
-            mat, force, torque, table, start, nbr, hist, hroll, pos_build, etype, eparam,
+            mat, force, torque, rollm, table, start, nbr, hist, hroll, pos_build, etype, eparam,
             ewall, wstate, wmat, wvel_t, wvel_v, wnseg, wremove, waxis, womega, wextent,
             wbuild, wstart, welem, wslot, wnslot, whist, whroll, wforce, wtorque, nthreads, need_hroll,
-            stats, body, brange, bpos, bvel, bang, bquat, bmass, binert, bforce, btorque, rel, roff,
+            stats, body, brange, bpos, bvel, bang, bquat, bmass, binert, bforce, btorque, broll, rel,
+            roff,
             bd_i, bd_j, bd_par, bd_state, bd_flag, bd_time):
     """Advance nsteps steps of dt seconds from time t; returns the (possibly rebuilt) lists.
 
     stats (out, float64): [0] pair contacts, [1] wall contacts at the last step,
     [2] list rebuilds during the call.  body ... rel: the clumps (see kernels/bodies.py);
-    body (N,) is the clump of each sphere, -1 for a free sphere.  bd_*: the parallel bonds
+    body (N,) is the clump of each sphere, -1 for a free sphere.  rollm (N,) and broll (nb,):
+    the type-A rolling resistance (N m) of each sphere and body at the last evaluation.  bd_*: the parallel bonds
     (see kernels/bonds.py); stats[3] gets the number of bonds broken during the call.
     """
     n = pos.shape[0]
@@ -523,7 +559,7 @@ def advance(nsteps, t, dt, forces_valid, gravity, skin, pos, vel, omg, rad, mass
         if rad[i] > rmax:
             rmax = rad[i]
     nbuf = nthreads
-    ftbuf = np.zeros((nbuf, n, 6))
+    ftbuf = np.zeros((nbuf, n, 8))
     wfb = np.zeros((nthreads, nw, 3))
     wtb = np.zeros((nthreads, nw, 3))
     counts = np.zeros((nthreads, 2), np.int64)
@@ -545,12 +581,12 @@ def advance(nsteps, t, dt, forces_valid, gravity, skin, pos, vel, omg, rad, mass
     for step in range(-1 if not forces_valid else 0, nsteps):
         if step >= 0:
             if step == 0:
-                kick_drift(pos, vel, omg, mass, inertia, force, torque, dt, pchunks,
+                kick_drift(pos, vel, omg, mass, inertia, force, torque, rollm, dt, pchunks,
                            pos_build, maxdisp, body)
                 if nb > 0:
                     body_update(3, dt, gravity, brange, bpos, bvel, bang, bquat, bmass, binert,
-                                bforce, btorque, rel, roff, pos, vel, omg, force, torque, pos_build,
-                                bmaxdisp)
+                                bforce, btorque, broll, rel, roff, pos, vel, omg, force, torque,
+                                rollm, pos_build, bmaxdisp)
             update_walls(t, dt, wstate, wvel_t, wvel_v, wnseg, wremove, waxis, womega)
             t += dt
         dmax = math.sqrt(max(maxdisp.max(), bmaxdisp.max()))
@@ -589,13 +625,14 @@ def advance(nsteps, t, dt, forces_valid, gravity, skin, pos, vel, omg, rad, mass
         wfb[:, :, :] = 0.0
         wtb[:, :, :] = 0.0
         mode = 0 if step < 0 else (1 if step == nsteps - 1 else 2)
-        particle_update(mode, pos, vel, omg, rad, mass, inertia, mat, force, torque, ftbuf,
+        particle_update(mode, pos, vel, omg, rad, mass, inertia, mat, force, torque, rollm, ftbuf,
                         gravity, dt_hist, wstart, welem, etype, eparam, ewall, wstate, wmat,
                         table, wslot, wnslot, whist, whroll, wfb, wtb, pchunks, counts, pos_build,
                         maxdisp, cand, cand_f, body, roff)
         if nb > 0:
             body_update(mode, dt_hist, gravity, brange, bpos, bvel, bang, bquat, bmass, binert,
-                        bforce, btorque, rel, roff, pos, vel, omg, force, torque, pos_build, bmaxdisp)
+                        bforce, btorque, broll, rel, roff, pos, vel, omg, force, torque, rollm,
+                        pos_build, bmaxdisp)
         for w in range(nw):
             for d in range(3):
                 s1 = 0.0

@@ -190,11 +190,19 @@ PRESETS: dict[str, dict] = {
     # the quickstart's device (studies/quickstart.yaml): 2-sphere seeds, a box 100 x 20 mm
     # filled to 80 mm (about 930 seeds), a 50 mm disk with a 5 mm rim (the few seeds that run
     # out pile up above it), seeds 50 times softer, 30 % of the Rayleigh time, the flow cut at
-    # 1.5 s: 12-15 s a run on one core, where full scale takes about 14 minutes on two
+    # 1.5 s: 12-15 s a run on one core, where full scale takes 14-17 minutes on two
     "reduced": {"n_spheres": 2, "box_length": 0.100, "count_scale": 0.4, "fill_height": 0.080,
                 "disk_diameter": 0.050, "rim_height": 0.005, "shear_modulus_scale": 0.02,
                 "time_step_fraction": 0.3, "flow_time_cap": 1.5, "fill_time_cap": 0.4},
 }
+# a small device whose flow stops, to read trends from (benchmarks/labtest_trends.py): the
+# reduced seeds in a box of the full width, 75 mm long, filled to 60 mm (about 1,300 seeds),
+# the height of the outlet (the whole fill runs out at the pull), a Verlet skin of 1.5
+# smallest radii (the same angles as 1.0, 10 % faster).  A 30 mm outlet arched at friction
+# 0.5 (repose 13.5 and 21.4 deg in two of three runs).  The reduced box (20 mm wide, two seed
+# lengths) is held by its walls and mostly still drains at its 1.5 s cap.
+PRESETS["small"] = {**PRESETS["reduced"], "box_length": 0.075, "count_scale": 1.0,
+                    "fill_height": 0.060, "flow_time_cap": 4.0, "skin_factor": 1.5}
 
 MAX_SOLID_FRACTION = 0.64
 

@@ -387,6 +387,38 @@ def test_rolling_friction_lever_of_a_clump_is_measured_from_its_centre_of_mass()
     assert abs(w1[0]) < 1e-6 * w0 and abs(w1[1]) < 1e-6 * w0
 
 
+@pytest.mark.parametrize("theta_deg, held", [(4.0, True), (7.0, False)])
+def test_type_a_rolling_friction_holds_a_rod_on_a_slope_below_its_angle(theta_deg, held):
+    """The three-sphere rod lying across an incline (its axis horizontal) can only roll
+    about its axis (friction 0.9: no slip).  Type A resists with mu_r F_n R_i at each member
+    contact, R_i from the rod's centre of mass: sqrt(5) r at the ends, r in the middle, so
+    the rod is held while tan(theta) <= mu_r (2 sqrt(5) + 1) / 3 (= 0.0912 for mu_r = 0.05:
+    5.2 deg) and rolls above: the body-level form of the implicit law stops the rotation and
+    does not reverse it."""
+    mu_r, g = 0.05, 9.81
+    th = math.radians(theta_deg)
+    n = np.array([-math.sin(th), 0.0, math.cos(th)])
+    down = np.array([-math.cos(th), 0.0, -math.sin(th)])
+    sim = dem.Simulation(gravity=(0.0, 0.0, -g), threads=1)
+    m = sim.add_material("m", density=1000.0, shear_modulus=1e7, poisson=0.3)
+    sim.set_interaction(m, m, restitution=0.3, friction=0.9, rolling_friction=mu_r,
+                        rolling_model="constant_torque")
+    sim.add_wall(dem.Plane(point=(0, 0, 0), normal=n), m)
+    # the rod's axis along y (across the slope): rotate the template's x axis onto y
+    q = [math.cos(math.pi / 4), 0.0, 0.0, math.sin(math.pi / 4)]
+    sim.add_clumps(ROD, m, positions=[ROD_R * n * (1 - 1e-4)], orientations=[q])
+    sim.set_time_step(0.2)
+    sim.run(0.05)
+    x1 = float(np.dot(sim.clump_positions[0], down))
+    sim.run(0.2)
+    x2 = float(np.dot(sim.clump_positions[0], down))
+    v2 = float(np.dot(sim.clump_velocities[0], down))
+    if held:
+        assert abs(x2 - x1) < 1e-7 and abs(v2) < 1e-5
+    else:
+        assert x2 - x1 > 1e-3 and v2 > 0.01
+
+
 def test_rolling_torque_between_a_clump_member_and_a_sphere_uses_the_clump_lever():
     """One step of a spinning rod pressed on two spheres, one under each end member (no
     gravity, no sliding friction; symmetric, so the rod does not tip): each end member's

@@ -163,6 +163,56 @@ def test_rolling_friction_type_a_deceleration(make_sim):
     assert sim.angular_velocities[0, 1] * R == pytest.approx(v2, rel=1e-3)   # still rolling
 
 
+def _rolling_sphere_on_incline(make_sim, theta_deg, mu_r, v0=0.0):
+    """A sphere on a plane tilted by theta about y (down the slope: -x), free to roll."""
+    th = math.radians(theta_deg)
+    sim, m = make_sim(restitution=0.3, friction=0.8, rolling_friction=mu_r, density=RHO,
+                      shear_modulus=1e8, poisson=NU, gravity=(0, 0, -9.81))
+    n = np.array([-math.sin(th), 0.0, math.cos(th)])
+    down = np.array([-math.cos(th), 0.0, -math.sin(th)])
+    # rolling without slip: v + w x (-R n) = 0
+    sim.add_spheres(m, positions=[R * n * (1 - 1e-5)], radii=R, velocities=[v0 * down],
+                    angular_velocities=[np.cross(n, v0 * down) / R])
+    sim.add_wall(dem.Plane(point=(0, 0, 0), normal=n), m)
+    sim.set_time_step(0.2)
+    return sim, down, th
+
+
+def test_rolling_friction_type_a_stops_a_rolling_sphere_and_holds_it(make_sim):
+    """Type A is Coulomb friction on rolling: a sphere rolling on a plane at v0 stops after
+    v0^2 / (2 a), a = 5/7 mu_r g, and then stays where it stopped (the torque is applied so
+    that it stops the rotation and never reverses it; explicit, it flips every step)."""
+    mu_r, v0 = 0.1, 0.05
+    sim, down, th = _rolling_sphere_on_incline(make_sim, 0.0, mu_r, v0)
+    t_stop = v0 / (5 / 7 * mu_r * 9.81)
+    sim.run(1.5 * t_stop)
+    x_rest = np.dot(sim.positions[0], down)
+    assert x_rest == pytest.approx(v0 ** 2 / (2 * 5 / 7 * mu_r * 9.81), rel=0.02)
+    assert np.linalg.norm(sim.velocities[0]) < 1e-5
+    sim.run(0.2)
+    assert abs(np.dot(sim.positions[0], down) - x_rest) < 1e-8
+    assert np.linalg.norm(sim.angular_velocities[0]) * R < 1e-5
+
+
+@pytest.mark.parametrize("theta_deg, held", [(4.0, True), (8.0, False)])
+def test_rolling_friction_type_a_holds_a_sphere_on_a_slope_below_its_angle(make_sim, theta_deg,
+                                                                           held):
+    """A sphere that cannot slip (friction 0.8) on an incline: type-A rolling friction
+    holds it while tan(theta) <= mu_r (torque balance about the contact, mu_r m g cos R >=
+    m g sin R); above, it rolls down at a = 5/7 g (sin theta - mu_r cos theta)."""
+    mu_r = 0.1                                          # the angle: atan(0.1) = 5.71 deg
+    sim, down, th = _rolling_sphere_on_incline(make_sim, theta_deg, mu_r)
+    sim.run(0.05)
+    t1, x1, v1 = sim.time, np.dot(sim.positions[0], down), np.dot(sim.velocities[0], down)
+    sim.run(0.2)
+    x2, v2 = np.dot(sim.positions[0], down), np.dot(sim.velocities[0], down)
+    if held:
+        assert abs(x2 - x1) < 1e-8 and abs(v2) < 1e-5
+    else:
+        a = 5 / 7 * 9.81 * (math.sin(th) - mu_r * math.cos(th))
+        assert (v2 - v1) / (sim.time - t1) == pytest.approx(a, rel=0.02)
+
+
 def test_rolling_friction_epsd_stops_a_rolling_sphere(make_sim):
     """Type C (EPSD): the spring torque brings a rolling sphere to rest; it does not rock."""
     sim, m = make_sim(restitution=0.3, friction=0.8, rolling_friction=0.1, density=RHO,

@@ -184,3 +184,15 @@ def test_settings_documented():
         for name, default, reduced, unit, meaning in rows:
             assert unit and meaning, name
         assert cls.name in ("cylinder_lift", "seed_box")
+
+
+def test_small_seed_box_preset_is_the_reduced_seeds_in_a_full_width_box():
+    """The trend device (benchmarks/labtest_trends.py): the quickstart's seeds in a box of
+    the full 50 mm width, 75 mm long, filled to 60 mm (the outlet's height): about 1,300
+    seeds; the reduced box is 20 mm wide and holds about 930."""
+    small, reduced = SeedBox(fidelity="small"), SeedBox(fidelity="reduced")
+    s = small.settings
+    assert s["count_scale"] == 1.0 and s["box_width"] == pytest.approx(0.05)
+    assert s["fill_height"] == pytest.approx(s["outlet_height"])
+    assert s["n_spheres"] == reduced.settings["n_spheres"] == 2
+    assert 1200 < small.n_seeds < 1400 and 850 < reduced.n_seeds < 1000
