@@ -197,7 +197,7 @@ PRESETS: dict[str, dict] = {
 }
 # a small device whose flow stops, to read trends from (benchmarks/labtest_trends.py): the
 # reduced seeds in a box of the full width, 75 mm long, filled to 60 mm (about 1,300 seeds),
-# the height of the outlet (the whole fill runs out at the pull), a Verlet skin of 1.5
+# the height of the outlet (the whole end wall opens at the pull), a Verlet skin of 1.5
 # smallest radii (the same angles as 1.0, 10 % faster).  A 30 mm outlet arched at friction
 # 0.5 (repose 13.5 and 21.4 deg in two of three runs).  The reduced box (20 mm wide, two seed
 # lengths) is held by its walls and mostly still drains at its 1.5 s cap.
