@@ -39,8 +39,10 @@ sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 import numba  # noqa: E402
 
 from dem.labtests import CylinderLift, SeedBox  # noqa: E402
+from dem.labtests import cylinder_lift, seed_box  # noqa: E402
 
 TESTS = {"cylinder_lift": CylinderLift, "seed_box": SeedBox}
+PRESETS = {"cylinder_lift": cylinder_lift.PRESETS, "seed_box": seed_box.PRESETS}
 TARGET_S = {("cylinder_lift", "full"): 180.0, ("seed_box", "full"): 480.0,
             ("cylinder_lift", "reduced"): 20.0, ("seed_box", "reduced"): 20.0}
 WARMUP = {"cylinder_lift": dict(n_spheres=3, seed_mass=0.004, shear_modulus_scale=0.1,
@@ -62,6 +64,13 @@ def main(argv=None):
     args = ap.parse_args(argv)
     names = [t.strip() for t in args.tests.split(",") if t.strip()]
     fids = [f.strip() for f in args.fidelity.split(",") if f.strip()]
+    for name in names:
+        if name not in TESTS:
+            ap.error(f"--tests: {name!r} is not one of: {', '.join(TESTS)}")
+    for fid in fids:
+        if not any(fid in PRESETS[n] for n in names):
+            ap.error(f"--fidelity: {fid!r} is not a preset of {', '.join(names)}; presets: "
+                     + ", ".join(sorted({p for n in names for p in PRESETS[n]})))
     threads = args.threads or numba.get_num_threads()
     print(f"# bench_labtests: {platform.node()} {os.cpu_count()} cores, numba {numba.__version__} "
           f"({numba.config.THREADING_LAYER}), threads {threads}, load average "
@@ -82,7 +91,7 @@ def main(argv=None):
     print("-" * len(head))
     rows = []
     for fid, name, skin in [(f, n, k) for f in fids for n in names for k in skins]:
-        if fid not in sys.modules[TESTS[name].__module__].PRESETS:
+        if fid not in PRESETS[name]:
             continue                          # e.g. "small": a seed-box preset only
         extra = {} if skin is None else {"skin_factor": skin}
         test = TESTS[name](fidelity=fid, threads=threads, **extra)

@@ -33,9 +33,11 @@ sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 import numpy as np  # noqa: E402
 
 from dem.labtests import CylinderLift, SeedBox  # noqa: E402
+from dem.labtests import cylinder_lift, seed_box  # noqa: E402
 
 TESTS = {"cylinder_lift": CylinderLift, "seed_box": SeedBox}
 FIDELITY = {"cylinder_lift": "reduced", "seed_box": "small"}
+PRESETS = {"cylinder_lift": cylinder_lift.PRESETS, "seed_box": seed_box.PRESETS}
 LEVELS = {"friction_seed_seed": (0.10, 0.30, 0.50),
           "rolling_friction_seed_seed": (0.01, 0.09, 0.17)}
 FRICTIONLESS = {"friction_seed_seed": 0.0, "rolling_friction_seed_seed": 0.0,
@@ -61,7 +63,16 @@ def main(argv=None):
     seeds = list(range(args.first_seed, args.first_seed + args.reps))
     all_ok = True
     t_all = time.perf_counter()
+    bad = [f for f in factors if f not in LEVELS]
+    if bad:
+        ap.error(f"--factors: {', '.join(map(repr, bad))} not among: {', '.join(LEVELS)}")
+    unknown = [n for n in names if n not in TESTS]
+    if unknown:
+        ap.error(f"--tests: {', '.join(map(repr, unknown))} not among: {', '.join(TESTS)}")
     fid = {n: args.fidelity or FIDELITY[n] for n in names}
+    for n, f in fid.items():
+        if f not in PRESETS[n]:
+            ap.error(f"--fidelity: {f!r} is not a preset of {n} (presets: {', '.join(PRESETS[n])})")
     print(f"# labtest_trends: fidelity {', '.join(f'{n} {f}' for n, f in fid.items())}, "
           f"replicates {seeds}, threads {args.threads or 'default'}")
     print(f"{'test':<14} {'factor':<27} {'level':>6}  {'response':<20} {'mean':>7} {'sd':>6}  runs (deg)")
