@@ -32,38 +32,48 @@ def quat_to_matrix(q0, q1, q2, q3):
 
 
 @njit(inline="always")
-def _omega(R, L0, L1, L2, I0, I1, I2):
-    """World angular velocity R diag(1/I) R^T L."""
-    b0 = (R[0] * L0 + R[3] * L1 + R[6] * L2) / I0
-    b1 = (R[1] * L0 + R[4] * L1 + R[7] * L2) / I1
-    b2 = (R[2] * L0 + R[5] * L1 + R[8] * L2) / I2
+def _omega(R, L0, L1, L2, j0, j1, j2):
+    """World angular velocity R diag(j) R^T L, j = 1 / I the inverse principal moments."""
+    return _to_world(R, (R[0] * L0 + R[3] * L1 + R[6] * L2) * j0,
+                     (R[1] * L0 + R[4] * L1 + R[7] * L2) * j1,
+                     (R[2] * L0 + R[5] * L1 + R[8] * L2) * j2)
+
+
+@njit(inline="always")
+def _to_world(R, b0, b1, b2):
+    """R b: a body-frame vector in the world frame."""
     return (R[0] * b0 + R[1] * b1 + R[2] * b2,
             R[3] * b0 + R[4] * b1 + R[5] * b2,
             R[6] * b0 + R[7] * b1 + R[8] * b2)
 
 
 @njit(inline="always")
-def _roll_resist(L0, L1, L2, mroll, h, R, I0, I1, I2):
+def _roll_resist(L0, L1, L2, mroll, h, R, j0, j1, j2):
     """Angular momentum (world frame) after the type-A rolling resistance of magnitude mroll
     (N m, the sum over the body's contacts) over a half step h: a torque -mroll u along the
     body's rotation u = w / |w|, cut so that it can at most stop the rotation about u
     (w_new . u >= 0), never reverse it: the Coulomb-type law applied implicitly (see
-    dem/contact/rolling.py, constant_torque).  R: the orientation, I0..I2 the principal
-    moments."""
-    w0, w1, w2 = _omega(R, L0, L1, L2, I0, I1, I2)
-    w = math.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
-    if w == 0.0:
+    dem/contact/rolling.py, constant_torque).  R: the orientation, j0..j2 the inverse
+    principal moments.  Worked in the body frame, where I^-1 is diagonal: w_b = l / I,
+    u_b = w_b / |w|, and dw . u per unit angular impulse along u is u_b^T I^-1 u_b."""
+    l0 = R[0] * L0 + R[3] * L1 + R[6] * L2
+    l1 = R[1] * L0 + R[4] * L1 + R[7] * L2
+    l2 = R[2] * L0 + R[5] * L1 + R[8] * L2
+    b0, b1, b2 = l0 * j0, l1 * j1, l2 * j2
+    w2 = b0 * b0 + b1 * b1 + b2 * b2
+    if w2 == 0.0:
         return L0, L1, L2
-    u0, u1, u2 = w0 / w, w1 / w, w2 / w
-    # dw . u per unit angular impulse along u: u^T I^-1 u, in the body frame
-    b0 = R[0] * u0 + R[3] * u1 + R[6] * u2
-    b1 = R[1] * u0 + R[4] * u1 + R[7] * u2
-    b2 = R[2] * u0 + R[5] * u1 + R[8] * u2
-    q = b0 * b0 / I0 + b1 * b1 / I1 + b2 * b2 / I2
+    w = math.sqrt(w2)
+    iw = 1.0 / w
+    u0, u1, u2 = b0 * iw, b1 * iw, b2 * iw
+    q = u0 * u0 * j0 + u1 * u1 * j1 + u2 * u2 * j2
     dl = h * mroll
     if dl * q > w:
         dl = w / q
-    return L0 - dl * u0, L1 - dl * u1, L2 - dl * u2
+    # back to the world frame: L - dl R u_b
+    return (L0 - dl * (R[0] * u0 + R[1] * u1 + R[2] * u2),
+            L1 - dl * (R[3] * u0 + R[4] * u1 + R[5] * u2),
+            L2 - dl * (R[6] * u0 + R[7] * u1 + R[8] * u2))
 
 
 @njit(inline="always")
@@ -108,27 +118,21 @@ def _axis_rotation(ax, tau, w, x, y, z, l0, l1, l2, inv_i):
 
 
 @njit(inline="always")
-def _free_rotation(b, dt, bquat, bang, binert):
-    """Rotate body b over dt by the symmetric 3-2-1-2-3 splitting (bquat updated)."""
-    w, x, y, z = bquat[b, 0], bquat[b, 1], bquat[b, 2], bquat[b, 3]
-    R = quat_to_matrix(w, x, y, z)
-    L0, L1, L2 = bang[b, 0], bang[b, 1], bang[b, 2]
+def _free_rotation(dt, w, x, y, z, R, L0, L1, L2, j0, j1, j2):
+    """Free rotation over dt by the symmetric 3-2-1-2-3 splitting, from orientation (w, x,
+    y, z) with matrix R and world angular momentum L (j0..j2: inverse principal moments).
+    Returns the new unit quaternion and the body-frame angular momentum in the new frame."""
     l0 = R[0] * L0 + R[3] * L1 + R[6] * L2
     l1 = R[1] * L0 + R[4] * L1 + R[7] * L2
     l2 = R[2] * L0 + R[5] * L1 + R[8] * L2
-    # the inverses first, off the chain of the five dependent sub-rotations
-    i0, i1, i2 = 1.0 / binert[b, 0], 1.0 / binert[b, 1], 1.0 / binert[b, 2]
     h = 0.5 * dt
-    w, x, y, z, l0, l1, l2 = _axis_rotation(2, h, w, x, y, z, l0, l1, l2, i2)
-    w, x, y, z, l0, l1, l2 = _axis_rotation(1, h, w, x, y, z, l0, l1, l2, i1)
-    w, x, y, z, l0, l1, l2 = _axis_rotation(0, dt, w, x, y, z, l0, l1, l2, i0)
-    w, x, y, z, l0, l1, l2 = _axis_rotation(1, h, w, x, y, z, l0, l1, l2, i1)
-    w, x, y, z, l0, l1, l2 = _axis_rotation(2, h, w, x, y, z, l0, l1, l2, i2)
+    w, x, y, z, l0, l1, l2 = _axis_rotation(2, h, w, x, y, z, l0, l1, l2, j2)
+    w, x, y, z, l0, l1, l2 = _axis_rotation(1, h, w, x, y, z, l0, l1, l2, j1)
+    w, x, y, z, l0, l1, l2 = _axis_rotation(0, dt, w, x, y, z, l0, l1, l2, j0)
+    w, x, y, z, l0, l1, l2 = _axis_rotation(1, h, w, x, y, z, l0, l1, l2, j1)
+    w, x, y, z, l0, l1, l2 = _axis_rotation(2, h, w, x, y, z, l0, l1, l2, j2)
     nq = 1.0 / math.sqrt(w * w + x * x + y * y + z * z)
-    bquat[b, 0] = w * nq
-    bquat[b, 1] = x * nq
-    bquat[b, 2] = y * nq
-    bquat[b, 3] = z * nq
+    return w * nq, x * nq, y * nq, z * nq, l0, l1, l2
 
 
 @njit(cache=True, error_model="numpy", parallel=True, fastmath=True)
@@ -180,31 +184,37 @@ def body_update(mode, dt, gravity, brange, bpos, bvel, bang, bquat, bmass, biner
         fx, fy, fz = bforce[b, 0], bforce[b, 1], bforce[b, 2]
         tx, ty, tz = btorque[b, 0], btorque[b, 1], btorque[b, 2]
         im = h / m
+        j0, j1, j2 = 1.0 / binert[b, 0], 1.0 / binert[b, 1], 1.0 / binert[b, 2]
         nkick = 1 if mode == 1 or mode == 3 else 2
         mr = broll[b]
-        R = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-        if mr > 0.0:    # the orientation at which the loads were evaluated
-            R = quat_to_matrix(bquat[b, 0], bquat[b, 1], bquat[b, 2], bquat[b, 3])
+        qw, qx, qy, qz = bquat[b, 0], bquat[b, 1], bquat[b, 2], bquat[b, 3]
+        R = quat_to_matrix(qw, qx, qy, qz)      # the orientation the loads were evaluated at
+        vx, vy, vz = bvel[b, 0], bvel[b, 1], bvel[b, 2]
+        L0, L1, L2 = bang[b, 0], bang[b, 1], bang[b, 2]
         for _ in range(nkick):
-            bvel[b, 0] += fx * im
-            bvel[b, 1] += fy * im
-            bvel[b, 2] += fz * im
-            bang[b, 0] += tx * h
-            bang[b, 1] += ty * h
-            bang[b, 2] += tz * h
+            vx += fx * im
+            vy += fy * im
+            vz += fz * im
+            L0 += tx * h
+            L1 += ty * h
+            L2 += tz * h
             if mr > 0.0:
-                bang[b, 0], bang[b, 1], bang[b, 2] = _roll_resist(
-                    bang[b, 0], bang[b, 1], bang[b, 2], mr, h, R, binert[b, 0], binert[b, 1],
-                    binert[b, 2])
+                L0, L1, L2 = _roll_resist(L0, L1, L2, mr, h, R, j0, j1, j2)
+        bvel[b, 0], bvel[b, 1], bvel[b, 2] = vx, vy, vz
+        bang[b, 0], bang[b, 1], bang[b, 2] = L0, L1, L2
         moved = mode >= 2
         if moved:
-            _free_rotation(b, dt, bquat, bang, binert)
-            bpos[b, 0] += dt * bvel[b, 0]
-            bpos[b, 1] += dt * bvel[b, 1]
-            bpos[b, 2] += dt * bvel[b, 2]
-        R = quat_to_matrix(bquat[b, 0], bquat[b, 1], bquat[b, 2], bquat[b, 3])
-        wx, wy, wz = _omega(R, bang[b, 0], bang[b, 1], bang[b, 2],
-                            binert[b, 0], binert[b, 1], binert[b, 2])
+            qw, qx, qy, qz, l0, l1, l2 = _free_rotation(dt, qw, qx, qy, qz, R, L0, L1, L2,
+                                                        j0, j1, j2)
+            bquat[b, 0], bquat[b, 1], bquat[b, 2], bquat[b, 3] = qw, qx, qy, qz
+            bpos[b, 0] += dt * vx
+            bpos[b, 1] += dt * vy
+            bpos[b, 2] += dt * vz
+            R = quat_to_matrix(qw, qx, qy, qz)
+            # w = R I^-1 l with l the momentum in the new body frame (= R^T L to rounding)
+            wx, wy, wz = _to_world(R, l0 * j0, l1 * j1, l2 * j2)
+        else:
+            wx, wy, wz = _omega(R, L0, L1, L2, j0, j1, j2)
         dmax2 = _move_members(b, moved, brange, bpos, bvel, R, wx, wy, wz, rel, roff, pos, vel,
                               omg, pos_build)
         if moved:
@@ -250,8 +260,8 @@ def place_members(brange, bpos, bvel, bang, bquat, binert, rel, roff, pos, vel, 
     """Set member positions and velocities from the body state (after a user edit)."""
     for b in range(bpos.shape[0]):
         R = quat_to_matrix(bquat[b, 0], bquat[b, 1], bquat[b, 2], bquat[b, 3])
-        wx, wy, wz = _omega(R, bang[b, 0], bang[b, 1], bang[b, 2],
-                            binert[b, 0], binert[b, 1], binert[b, 2])
+        wx, wy, wz = _omega(R, bang[b, 0], bang[b, 1], bang[b, 2], 1.0 / binert[b, 0],
+                            1.0 / binert[b, 1], 1.0 / binert[b, 2])
         _move_members(b, True, brange, bpos, bvel, R, wx, wy, wz, rel, roff, pos, vel, omg, pos)
 
 

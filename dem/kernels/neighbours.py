@@ -12,7 +12,7 @@ the number of threads.
 import numpy as np
 from numba import njit, prange
 
-from dem.kernels.walls import closest_point, to_wall_frame
+from dem.kernels.walls import closest_point, element_boxes, to_wall_frame
 
 MAX_CELLS = 1 << 22
 
@@ -202,18 +202,22 @@ def balanced_chunks(start, nchunks):
 
 
 @njit(cache=True, error_model="numpy", parallel=True)
-def _scan_walls(pos, rad, skin, etype, eparam, ewall, wstate, start, elems, fill_pass):
+def _scan_walls(pos, rad, skin, etype, eparam, ewall, wstate, box, start, elems, fill_pass):
     n = pos.shape[0]
     ne = etype.shape[0]
     for i in prange(n):
         k = start[i] if fill_pass else 0
+        cut = rad[i] + skin
         for e in range(ne):
             w = ewall[e]
             if wstate[w, 21] == 0.0:
                 continue
             px, py, pz = to_wall_frame(wstate, w, pos[i, 0], pos[i, 1], pos[i, 2])
+            if (px < box[e, 0] - cut or px > box[e, 3] + cut or py < box[e, 1] - cut
+                    or py > box[e, 4] + cut or pz < box[e, 2] - cut or pz > box[e, 5] + cut):
+                continue
             r = closest_point(etype[e], eparam[e], px, py, pz)
-            if r[6] < rad[i] + skin:
+            if r[6] < cut:
                 if fill_pass:
                     elems[k] = e
                 k += 1
@@ -227,9 +231,10 @@ def build_wall_list(pos, rad, skin, etype, eparam, ewall, wstate):
     n = pos.shape[0]
     start = np.zeros(n + 1, np.int64)
     dummy = np.empty(0, np.int64)
-    _scan_walls(pos, rad, skin, etype, eparam, ewall, wstate, start, dummy, False)
+    box = element_boxes(etype, eparam)
+    _scan_walls(pos, rad, skin, etype, eparam, ewall, wstate, box, start, dummy, False)
     for i in range(n):
         start[i + 1] += start[i]
     elems = np.empty(start[n], np.int64)
-    _scan_walls(pos, rad, skin, etype, eparam, ewall, wstate, start, elems, True)
+    _scan_walls(pos, rad, skin, etype, eparam, ewall, wstate, box, start, elems, True)
     return start, elems

@@ -185,6 +185,43 @@ def closest_point(etype, p, px, py, pz):
     return _finish(px, py, pz, qx, qy, qz, sgn * p[9], sgn * p[10], sgn * p[11], edge)
 
 
+@njit(cache=True, error_model="numpy")
+def element_boxes(etype, eparam):
+    """Axis-aligned bounding box (ne, 6: lo xyz, hi xyz) of every element in its wall's
+    reference frame (infinite for a plane): the wall list tests a particle against the box
+    before the closest point, which most particles of a device are far from."""
+    ne = etype.shape[0]
+    box = np.empty((ne, 6))
+    for e in range(ne):
+        p = eparam[e]
+        t = etype[e]
+        if t == PLANE:
+            for d in range(3):
+                box[e, d] = -np.inf
+                box[e, 3 + d] = np.inf
+        elif t == RECT:
+            for d in range(3):
+                ext = abs(p[3 + d]) * p[9] + abs(p[6 + d]) * p[10]
+                box[e, d] = p[d] - ext
+                box[e, 3 + d] = p[d] + ext
+        elif t == CYLINDER or t == CONE:
+            s0, s1, r = (p[7], p[8], p[6]) if t == CYLINDER else (p[8], p[9], max(p[6], p[7]))
+            for d in range(3):
+                a0 = p[d] + s0 * p[3 + d]
+                a1 = p[d] + s1 * p[3 + d]
+                box[e, d] = min(a0, a1) - r
+                box[e, 3 + d] = max(a0, a1) + r
+        elif t == DISK:
+            for d in range(3):
+                box[e, d] = p[d] - p[7]
+                box[e, 3 + d] = p[d] + p[7]
+        else:   # TRIANGLE
+            for d in range(3):
+                box[e, d] = min(p[d], p[3 + d], p[6 + d])
+                box[e, 3 + d] = max(p[d], p[3 + d], p[6 + d])
+    return box
+
+
 @njit(cache=True, error_model="numpy", inline="always")
 def to_wall_frame(wstate, w, px, py, pz):
     """World point -> the wall's reference frame (undo its translation and rotation)."""

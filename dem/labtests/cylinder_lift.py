@@ -40,6 +40,7 @@ from dem.labtests.base import LabResult, check_params
 from dem.labtests.measure import angle_figure_png, measure_pile_angle
 from dem.labtests.seeds import (
     SKIN_FACTOR,
+    SORT_INTERVAL,
     SeedModel,
     Setting,
     add_seeds,
@@ -51,6 +52,7 @@ from dem.labtests.seeds import (
     resolve_settings,
     seed_masses,
     settings_table,
+    sort_while_running,
     sub_seeds,
 )
 
@@ -114,6 +116,7 @@ SETTINGS: dict[str, Setting] = {
     "toe_exclude": Setting(0.15, "-", "fraction of each flank's width left out at the toe",
                            lo=0.0, hi=0.5, lo_open=False, hi_open=True),
     "skin_factor": SKIN_FACTOR,
+    "sort_interval": SORT_INTERVAL,
     "threads": Setting(1, "-", "Numba threads of the run (1: runs go in parallel processes, "
                        "and OpenMP threads spin on a shared machine; None: Numba's default)",
                        "int?", 1, 256),
@@ -236,6 +239,7 @@ class CylinderLift:
                                          base=(0.0, 0.0, 0.0)), steel, name="cylinder")
         sim.skin = s["skin_factor"] * float(np.min(sim.radii))
         dt = sim.set_time_step(s["time_step_fraction"])
+        sort_while_running(sim, s["sort_interval"])
         settle = dict(rms_speed=s["settle_speed"], check_every=s["check_interval"])
 
         # 2. fill

@@ -79,6 +79,7 @@ from dem.labtests.measure import (
 )
 from dem.labtests.seeds import (
     SKIN_FACTOR,
+    SORT_INTERVAL,
     SeedModel,
     Setting,
     add_seeds,
@@ -89,6 +90,7 @@ from dem.labtests.seeds import (
     pour_column,
     resolve_settings,
     settings_table,
+    sort_while_running,
     sub_seeds,
 )
 
@@ -179,6 +181,7 @@ SETTINGS: dict[str, Setting] = {
     "crest_level": Setting(0.95, "-", "box slope: the crest is the last column within this "
                            "fraction of the fill height", hi=1.0),
     "skin_factor": SKIN_FACTOR,
+    "sort_interval": SORT_INTERVAL,
     "threads": Setting(1, "-", "Numba threads of the run (1: runs go in parallel processes, "
                        "and OpenMP threads spin on a shared machine; None: Numba's default)",
                        "int?", 1, 256),
@@ -354,6 +357,7 @@ class SeedBox:
         baffle, lay = self._walls(sim, wall, width, z_wall)
         sim.skin = s["skin_factor"] * float(np.min(sim.radii))
         dt = sim.set_time_step(s["time_step_fraction"])
+        sort_while_running(sim, s["sort_interval"])
         settle = dict(rms_speed=s["settle_speed"], check_every=s["check_interval"])
 
         # fill

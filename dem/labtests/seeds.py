@@ -525,3 +525,16 @@ def contact_setting_specs(defaults: dict) -> dict:
 SKIN_FACTOR = Setting(1.0, "-", "fidelity: Verlet skin of the neighbour lists as a multiple of "
                       "the smallest element radius (wider: fewer list rebuilds while seeds fall "
                       "fast, more candidate pairs per step; no effect on the physics)", hi=10.0)
+# Particles renumbered along a space-filling curve (dem.Simulation.sort_spatially) this often:
+# on Study B's seed box mid-flow a sort made the step 18 % faster and costs 26-39 ms, the
+# time of about ten steps; every 0.02 s of simulated time (about 1,500 steps) it costs < 1 %.
+SORT_INTERVAL = Setting(0.02, "s", "fidelity: simulated time between renumberings of the "
+                        "particles along a space-filling curve (memory order follows space; "
+                        "no effect on the physics beyond rounding); 0: never", lo=0.0,
+                        lo_open=False)
+
+
+def sort_while_running(sim, interval: float):
+    """Renumber sim's particles spatially every `interval` s of simulated time (0: never)."""
+    if interval > 0:
+        sim.add_recorder(interval, lambda sm: sm.sort_spatially())

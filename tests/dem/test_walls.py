@@ -179,6 +179,25 @@ def test_closest_point_matches_brute_force_sampling(name):
         assert n_edge[0] > 3 and n_edge[1] > 3, n_edge
 
 
+@pytest.mark.parametrize("name", list(GEOMETRIES))
+def test_element_box_holds_the_element(name):
+    """The wall list skips a particle outside an element's bounding box (inflated by its
+    radius and the skin) without computing the closest point: the box must hold every point
+    of the element, so that no contact is ever skipped.  Checked on the sampled surface and
+    on the closest points of random points; and the box is not the whole space (it culls)."""
+    geo, k, etype = GEOMETRIES[name]
+    params = geo.elements()[k][1]
+    box = kw.element_boxes(np.array([etype]), params[None, :])[0]
+    lo, hi = box[:3] - 1e-12, box[3:] + 1e-12
+    pts = [*sample_surface(geo, k)]
+    rng = np.random.default_rng(RNG_SEED)
+    pts += [kernel(etype, params, p)[0] for p in rng.uniform(-1.0, 1.0, size=(300, 3))]
+    P = np.array(pts)
+    assert np.all(P >= lo) and np.all(P <= hi), name
+    if name != "plane":
+        assert np.all(np.isfinite(box)) and np.all(box[3:] - box[:3] < 2.0)
+
+
 def test_plane_distance_is_signed_and_normal_fixed():
     geo = dem.Plane(point=(0.0, 0.0, 0.1), normal=(0.0, 0.0, 2.0))
     etype, params = geo.elements()[0]
