@@ -2,8 +2,9 @@
 """Do the virtual lab tests respond to friction as piles do?  A printed table.
 
 Each test runs at a reduced fidelity (multi-sphere seeds; the cylinder lift at its
-``reduced`` preset, the seed box at its ``small`` preset: the quickstart's seeds in a box whose
-flow stops, see dem/labtests/seed_box.py; ``--fidelity`` picks another) with one parameter
+``reduced`` preset, the seed box at its ``full_device`` preset: Study B's box, disk and seed
+count with the quickstart's seeds, see dem/labtests/seed_box.py; ``--fidelity small`` is the
+quick alternative, whose short box loses the rolling-friction trend of the repose angle; ``--fidelity`` picks any preset) with one parameter
 at a time set to three levels over Study B's screening ranges, the others at the test's
 defaults:
 
@@ -17,9 +18,10 @@ and rolling friction 0), which must spread flat (< 5 deg).
 
 Command lines (from the repository root)::
 
-    .venv/bin/python benchmarks/labtest_trends.py                        # both tests, 2 reps (~10 min)
+    .venv/bin/python benchmarks/labtest_trends.py --tests cylinder_lift --reps 3   # about 3 min
     .venv/bin/python benchmarks/labtest_trends.py --tests seed_box --reps 3 --threads 1 \
-        --factors friction_seed_seed          # 9 runs of the small seed box, about 3.5 min
+        --factors friction_seed_seed          # 9 runs of the full-size device, about 20 min
+    .venv/bin/python benchmarks/labtest_trends.py --tests seed_box --fidelity small   # ~2.5 min
 """
 from __future__ import annotations
 
@@ -36,7 +38,7 @@ from dem.labtests import CylinderLift, SeedBox  # noqa: E402
 from dem.labtests import cylinder_lift, seed_box  # noqa: E402
 
 TESTS = {"cylinder_lift": CylinderLift, "seed_box": SeedBox}
-FIDELITY = {"cylinder_lift": "reduced", "seed_box": "small"}
+FIDELITY = {"cylinder_lift": "reduced", "seed_box": "full_device"}
 PRESETS = {"cylinder_lift": cylinder_lift.PRESETS, "seed_box": seed_box.PRESETS}
 LEVELS = {"friction_seed_seed": (0.10, 0.30, 0.50),
           "rolling_friction_seed_seed": (0.01, 0.09, 0.17)}

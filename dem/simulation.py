@@ -487,11 +487,18 @@ class Simulation:
         before the call (``add_spheres``' and ``add_clumps``' return values) are stale after
         it.  Why: the contact loop reads the neighbours of each sphere; in insertion order
         they lie anywhere in memory, and a mixed flow loses the order a fill had (measured on
-        Study B's seed box mid-flow: the step 18 % faster after a sort).
+        Study B's seed box mid-flow: 3.64 -> 3.07 ms a step after a sort).
         """
         n, nb = self.n_particles, self.n_clumps
         if n < 2:
             return np.arange(n), np.arange(nb)
+        if self._checked_upto < n and self.walls:
+            # the particles added since the last run get the insertion check now: it finds
+            # them by index, which the sort changes
+            if self._walls_dirty:
+                self._build_wall_tables()
+            self._check_wall_insertion(self._checked_upto)
+        self._checked_upto = n
         if cell is None:
             cell = 2.0 * float(self._rad.max()) + float(self.skin or 0.5 * self._rad.min())
         if not (float(cell) > 0 and math.isfinite(float(cell))):

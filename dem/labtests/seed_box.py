@@ -206,6 +206,13 @@ PRESETS: dict[str, dict] = {
 # lengths) is held by its walls and mostly still drains at its 1.5 s cap.
 PRESETS["small"] = {**PRESETS["reduced"], "box_length": 0.075, "count_scale": 1.0,
                     "fill_height": 0.060, "flow_time_cap": 4.0, "skin_factor": 1.5}
+# Study B's full device and seed count with the reduced seeds (2 spheres, G x 0.02, 30 % of
+# the Rayleigh time): 110-165 s a run on one core.  The small box's repose angle falls from
+# rolling friction 0.09 to 0.17 (a step of seeds held at the outlet's lip takes the lower part
+# of its short slope); in the full box it rises (throwaway runs, seeds 1 and 2: 37.9, 42.8,
+# 43.9 deg at 0.01, 0.09, 0.17).
+PRESETS["full_device"] = {"n_spheres": 2, "shear_modulus_scale": 0.02, "time_step_fraction": 0.3,
+                          "skin_factor": 1.5}
 
 MAX_SOLID_FRACTION = 0.64
 

@@ -526,7 +526,7 @@ SKIN_FACTOR = Setting(1.0, "-", "fidelity: Verlet skin of the neighbour lists as
                       "the smallest element radius (wider: fewer list rebuilds while seeds fall "
                       "fast, more candidate pairs per step; no effect on the physics)", hi=10.0)
 # Particles renumbered along a space-filling curve (dem.Simulation.sort_spatially) this often:
-# on Study B's seed box mid-flow a sort made the step 18 % faster and costs 26-39 ms, the
+# on Study B's seed box mid-flow a sort made the step 16 % faster and costs 26-39 ms, the
 # time of about ten steps; every 0.02 s of simulated time (about 1,500 steps) it costs < 1 %.
 SORT_INTERVAL = Setting(0.02, "s", "fidelity: simulated time between renumberings of the "
                         "particles along a space-filling curve (memory order follows space; "

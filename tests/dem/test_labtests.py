@@ -196,3 +196,16 @@ def test_small_seed_box_preset_is_the_reduced_seeds_in_a_full_width_box():
     assert s["fill_height"] == pytest.approx(s["outlet_height"])
     assert s["n_spheres"] == reduced.settings["n_spheres"] == 2
     assert 1200 < small.n_seeds < 1400 and 850 < reduced.n_seeds < 1000
+
+
+def test_full_device_preset_is_study_b_with_the_reduced_seeds():
+    """The seed box's trend device (benchmarks/labtest_trends.py): Study B's box, disk and
+    5,272 seeds, with the quickstart's seed model and stiffness (2 spheres, G x 0.02, 30 % of
+    the Rayleigh time)."""
+    dev, full, reduced = (SeedBox(fidelity=f) for f in ("full_device", "full", "reduced"))
+    for key in ("box_length", "box_width", "outlet_height", "disk_diameter", "rim_height",
+                "count_scale", "fill_height", "flow_time_cap"):
+        assert dev.settings[key] == full.settings[key], key
+    for key in ("n_spheres", "shear_modulus_scale", "time_step_fraction"):
+        assert dev.settings[key] == reduced.settings[key], key
+    assert dev.n_seeds == full.n_seeds == 5272

@@ -42,7 +42,8 @@ def test_a_sorted_run_goes_on_as_the_unsorted_one(rolling_model):
     """Sliding contacts (tangential history), the rolling springs of epsd (rolling history)
     and the floor contacts carry across the renumbering.  Pairs whose roles swap (the lower
     index was j, now it is i) must have their history's sign flipped: without the flip the
-    two runs part by ~1e-5 m within the 0.02 s compared here (checked by hand)."""
+    two runs part by up to 2.3e-7 m within the 0.02 s compared here, 36 of 540 coordinates
+    beyond the 1e-10 m allowed (checked by hand on the epsd case)."""
     a, b = _heaps(rolling_model), _heaps(rolling_model)
     a.run(0.1)
     b.run(0.1)
@@ -123,3 +124,14 @@ def test_a_bad_cell_size_is_named():
     sim = _heaps("constant_torque")
     with pytest.raises(dem.DemInputError, match=r"sort_spatially: cell = -1.0 must be a finite"):
         sim.sort_spatially(cell=-1.0)
+
+
+def test_particles_added_through_a_wall_are_refused_before_the_sort_hides_them():
+    """The insertion check finds the particles added since the last run by index; a sort in
+    between would scatter them, so it runs the check first."""
+    sim = _heaps("constant_torque")
+    sim.run_steps(2)
+    m = sim.materials[0]
+    sim.add_spheres(m, [[0.2, 0.0, 0.0005]], R_FREE)        # 1.5 mm into the floor
+    with pytest.raises(dem.DemInputError, match=r"inserted through a wall"):
+        sim.sort_spatially()
