@@ -70,17 +70,19 @@ def _bin(pos, size, lo, dims):
     return cell, count, order
 
 
-ROW_CAPACITY = 24   # list entries per particle in the one-sweep build (more: sweep again)
+ROW_CAPACITY = 24   # hits per particle in the one-sweep build (more: sweep again)
 
 
 @njit(cache=True, error_model="numpy", parallel=True)
-def _scan_pairs(pos, rad, skin, dims, cell, cstart, order, count, rows, body):
-    """One sweep of the 27 neighbour cells of every particle: the j > i within r_i + r_j +
-    skin go to rows[i, :] (sorted) as long as they fit; count[i] is the true number.
-    Members of one clump (body[i] == body[j] >= 0) are never paired."""
+def _scan_half(pos, rad, skin, dims, cell, cstart, order, rank, hits, nhit, body):
+    """Every pair within r_i + r_j + skin found once: particle i looks at the particles after
+    it in its own cell and at all those of the 13 cells that follow its cell in (z, y, x)
+    order (half of the 27-cell stencil; the other half finds i from the other side).  The
+    j found go to hits[i, :] as long as they fit; nhit[i] is the true number.  Members of
+    one clump (body[i] == body[j] >= 0) are never paired."""
     n = pos.shape[0]
-    cap = rows.shape[1]
-    nx, ny = dims[0], dims[1]
+    cap = hits.shape[1]
+    nx, ny, nz = dims[0], dims[1], dims[2]
     for i in prange(n):
         c = cell[i]
         cx = c % nx
@@ -89,74 +91,84 @@ def _scan_pairs(pos, rad, skin, dims, cell, cstart, order, count, rows, body):
         xi, yi, zi, ri = pos[i, 0], pos[i, 1], pos[i, 2], rad[i]
         bi = body[i]
         k = 0
-        for dz in range(-1, 2):
-            z = cz + dz
-            if z < 0 or z >= dims[2]:
+        # t indexes the 27 offsets (dz, dy, dx) in lexicographic order; 13 is the own cell
+        for t in range(13, 27):
+            z = cz + t // 9 - 1
+            y = cy + (t // 3) % 3 - 1
+            x = cx + t % 3 - 1
+            if z < 0 or z >= nz or y < 0 or y >= ny or x < 0 or x >= nx:
                 continue
-            for dy in range(-1, 2):
-                y = cy + dy
-                if y < 0 or y >= ny:
-                    continue
-                for dx in range(-1, 2):
-                    x = cx + dx
-                    if x < 0 or x >= nx:
+            cc = (z * ny + y) * nx + x
+            m0 = rank[i] + 1 if t == 13 else cstart[cc]
+            for m in range(m0, cstart[cc + 1]):
+                j = order[m]
+                ex = pos[j, 0] - xi
+                ey = pos[j, 1] - yi
+                ez = pos[j, 2] - zi
+                cut = ri + rad[j] + skin
+                if ex * ex + ey * ey + ez * ez < cut * cut:
+                    if bi >= 0 and body[j] == bi:
                         continue
-                    cc = (z * ny + y) * nx + x
-                    for m in range(cstart[cc], cstart[cc + 1]):
-                        j = order[m]
-                        if j <= i or (bi >= 0 and body[j] == bi):
-                            continue
-                        ex = pos[j, 0] - xi
-                        ey = pos[j, 1] - yi
-                        ez = pos[j, 2] - zi
-                        cut = ri + rad[j] + skin
-                        if ex * ex + ey * ey + ez * ez < cut * cut:
-                            if k < cap:
-                                rows[i, k] = j
-                            k += 1
-        count[i] = k
-        if k <= cap:
-            # insertion sort of the row: a deterministic order, independent of cell layout
-            for p in range(1, k):
-                v = rows[i, p]
-                q = p - 1
-                while q >= 0 and rows[i, q] > v:
-                    rows[i, q + 1] = rows[i, q]
-                    q -= 1
-                rows[i, q + 1] = v
+                    if k < cap:
+                        hits[i, k] = j
+                    k += 1
+        nhit[i] = k
 
 
 @njit(cache=True, error_model="numpy", parallel=True)
-def _gather_rows(start, rows, nbr):
+def _sort_rows(start, nbr):
+    """Insertion sort of every CSR row: a deterministic order, independent of cell layout."""
     for i in prange(start.shape[0] - 1):
         a = start[i]
-        for k in range(start[i + 1] - a):
-            nbr[a + k] = rows[i, k]
+        for p in range(a + 1, start[i + 1]):
+            v = nbr[p]
+            q = p - 1
+            while q >= a and nbr[q] > v:
+                nbr[q + 1] = nbr[q]
+                q -= 1
+            nbr[q + 1] = v
 
 
 @njit(cache=True, error_model="numpy")
 def build_pair_list(pos, rad, skin, rmax, body):
     """Half neighbour list (start (N+1,), nbr (M,)) of pairs closer than r_i + r_j + skin;
-    body (N,) int64: the clump of each sphere (-1 free), members of one clump not paired."""
+    body (N,) int64: the clump of each sphere (-1 free), members of one clump not paired.
+    Row i holds the j > i, sorted.  The cell sweep finds each pair once (:func:`_scan_half`:
+    half the distance tests of a sweep of all 27 cells; the whole build 15.7 -> 12.3 ms on
+    Study B's seed box mid-flow, the same lists), then the pairs go to the row of their
+    lower index."""
     n = pos.shape[0]
     start = np.zeros(n + 1, np.int64)
     if n == 0:
         return start, np.empty(0, np.int64)
     size, lo, dims = _grid(pos, 2.0 * rmax + skin)
     cell, cstart, order = _bin(pos, size, lo, dims)
-    count = np.empty(n, np.int64)
+    rank = np.empty(n, np.int64)
+    for m in range(n):
+        rank[order[m]] = m
+    nhit = np.empty(n, np.int64)
     cap = ROW_CAPACITY
     while True:
-        rows = np.empty((n, cap), np.int64)
-        _scan_pairs(pos, rad, skin, dims, cell, cstart, order, count, rows, body)
-        need = count.max()
+        hits = np.empty((n, cap), np.int64)
+        _scan_half(pos, rad, skin, dims, cell, cstart, order, rank, hits, nhit, body)
+        need = nhit.max()
         if need <= cap:
             break
-        cap = need      # a crowded row (polydisperse or compressed): sweep again, wider
+        cap = need      # a crowded cell (polydisperse or compressed): sweep again, wider
     for i in range(n):
-        start[i + 1] = start[i] + count[i]
+        for k in range(nhit[i]):
+            start[min(i, hits[i, k]) + 1] += 1
+    for i in range(n):
+        start[i + 1] += start[i]
+    fill = start[:-1].copy()
     nbr = np.empty(start[n], np.int64)
-    _gather_rows(start, rows, nbr)
+    for i in range(n):
+        for k in range(nhit[i]):
+            j = hits[i, k]
+            a = min(i, j)
+            nbr[fill[a]] = max(i, j)
+            fill[a] += 1
+    _sort_rows(start, nbr)
     return start, nbr
 
 
