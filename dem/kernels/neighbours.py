@@ -70,49 +70,108 @@ def _bin(pos, size, lo, dims):
     return cell, count, order
 
 
+TRANSPOSE_PARTS = 4   # parts of the parallel transposition (any number gives the same list)
 ROW_CAPACITY = 24   # hits per particle in the one-sweep build (more: sweep again)
 
 
+@njit(cache=True, error_model="numpy")
+def _cell_sorted(pos, rad, body, order):
+    """Positions, radii and clumps in cell order (structure of arrays): the sweep then reads
+    each cell's particles from consecutive memory."""
+    n = order.shape[0]
+    xs = np.empty(n)
+    ys = np.empty(n)
+    zs = np.empty(n)
+    rs = np.empty(n)
+    bs = np.empty(n, np.int64)
+    for m in range(n):
+        j = order[m]
+        xs[m] = pos[j, 0]
+        ys[m] = pos[j, 1]
+        zs[m] = pos[j, 2]
+        rs[m] = rad[j]
+        bs[m] = body[j]
+    return xs, ys, zs, rs, bs
+
+
 @njit(cache=True, error_model="numpy", parallel=True)
-def _scan_half(pos, rad, skin, dims, cell, cstart, order, rank, hits, nhit, body):
-    """Every pair within r_i + r_j + skin found once: particle i looks at the particles after
-    it in its own cell and at all those of the 13 cells that follow its cell in (z, y, x)
-    order (half of the 27-cell stencil; the other half finds i from the other side).  The
-    j found go to hits[i, :] as long as they fit; nhit[i] is the true number.  Members of
-    one clump (body[i] == body[j] >= 0) are never paired."""
-    n = pos.shape[0]
+def _scan_half(xs, ys, zs, rs, bs, skin, dims, cell_of, cstart, hits, nhit):
+    """Every pair within r_i + r_j + skin found once, in cell order m (the particles of cell c
+    are m = cstart[c] .. cstart[c + 1] - 1): particle m looks at the particles after it in
+    its own cell and at all those of the 13 cells that follow its cell in (z, y, x) order
+    (half of the 27-cell stencil; the other half finds m from the other side).  Cells next
+    to each other along x are consecutive in that order, so the 14 cells are 5 runs of
+    consecutive particles: the rest of the own cell and the cell at x + 1, and the rows
+    (y + 1, z), (y - 1, z + 1), (y, z + 1), (y + 1, z + 1) from x - 1 to x + 1.  The q found
+    (cell order, all > m) go to hits[m, :] as long as they fit; nhit[m] is the true number.
+    Members of one clump (bs[m] == bs[q] >= 0) are never paired."""
+    n = xs.shape[0]
     cap = hits.shape[1]
     nx, ny, nz = dims[0], dims[1], dims[2]
-    for i in prange(n):
-        c = cell[i]
+    for m in prange(n):
+        c = cell_of[m]
         cx = c % nx
         cy = (c // nx) % ny
         cz = c // (nx * ny)
-        xi, yi, zi, ri = pos[i, 0], pos[i, 1], pos[i, 2], rad[i]
-        bi = body[i]
+        xi, yi, zi, ri = xs[m], ys[m], zs[m], rs[m]
+        bi = bs[m]
+        x0 = cx - 1 if cx > 0 else 0
+        x1 = cx + 1 if cx + 1 < nx else nx - 1
         k = 0
-        # t indexes the 27 offsets (dz, dy, dx) in lexicographic order; 13 is the own cell
-        for t in range(13, 27):
-            z = cz + t // 9 - 1
-            y = cy + (t // 3) % 3 - 1
-            x = cx + t % 3 - 1
-            if z < 0 or z >= nz or y < 0 or y >= ny or x < 0 or x >= nx:
-                continue
-            cc = (z * ny + y) * nx + x
-            m0 = rank[i] + 1 if t == 13 else cstart[cc]
-            for m in range(m0, cstart[cc + 1]):
-                j = order[m]
-                ex = pos[j, 0] - xi
-                ey = pos[j, 1] - yi
-                ez = pos[j, 2] - zi
-                cut = ri + rad[j] + skin
+        for r in range(5):
+            if r == 0:
+                a = m + 1
+                b = cstart[(cz * ny + cy) * nx + x1 + 1]
+            else:
+                y = cy + 1 if r == 1 or r == 4 else (cy - 1 if r == 2 else cy)
+                z = cz if r == 1 else cz + 1
+                if y < 0 or y >= ny or z >= nz:
+                    continue
+                row = (z * ny + y) * nx
+                a = cstart[row + x0]
+                b = cstart[row + x1 + 1]
+            for q in range(a, b):
+                ex = xs[q] - xi
+                ey = ys[q] - yi
+                ez = zs[q] - zi
+                cut = ri + rs[q] + skin
                 if ex * ex + ey * ey + ez * ez < cut * cut:
-                    if bi >= 0 and body[j] == bi:
+                    if bi >= 0 and bs[q] == bi:
                         continue
                     if k < cap:
-                        hits[i, k] = j
+                        hits[m, k] = q
                     k += 1
-        nhit[i] = k
+        nhit[m] = k
+
+
+@njit(cache=True, error_model="numpy", parallel=True)
+def _row_counts(order, hits, nhit, cnt):
+    """cnt[t, a]: the pairs that part t of the sweep gives to row a = min(i, j) (original
+    indices)."""
+    nt = cnt.shape[0]
+    n = order.shape[0]
+    for t in prange(nt):
+        for m in range(t * n // nt, (t + 1) * n // nt):
+            i = order[m]
+            for k in range(nhit[m]):
+                j = order[hits[m, k]]
+                cnt[t, min(i, j)] += 1
+
+
+@njit(cache=True, error_model="numpy", parallel=True)
+def _row_fill(order, hits, nhit, off, nbr):
+    """Each part t of the sweep writes its pairs to its own slots of the rows (off[t, a]
+    onwards): the transposition to row min(i, j) in parallel, without write conflicts."""
+    nt = off.shape[0]
+    n = order.shape[0]
+    for t in prange(nt):
+        for m in range(t * n // nt, (t + 1) * n // nt):
+            i = order[m]
+            for k in range(nhit[m]):
+                j = order[hits[m, k]]
+                a = min(i, j)
+                nbr[off[t, a]] = max(i, j)
+                off[t, a] += 1
 
 
 @njit(cache=True, error_model="numpy", parallel=True)
@@ -133,41 +192,42 @@ def _sort_rows(start, nbr):
 def build_pair_list(pos, rad, skin, rmax, body):
     """Half neighbour list (start (N+1,), nbr (M,)) of pairs closer than r_i + r_j + skin;
     body (N,) int64: the clump of each sphere (-1 free), members of one clump not paired.
-    Row i holds the j > i, sorted.  The cell sweep finds each pair once (:func:`_scan_half`:
-    half the distance tests of a sweep of all 27 cells; the whole build 15.7 -> 12.3 ms on
-    Study B's seed box mid-flow, the same lists), then the pairs go to the row of their
-    lower index."""
+    Row i holds the j > i, sorted.  The cell sweep finds each pair once, reading the
+    particles in cell order (:func:`_scan_half`), then the pairs go to the row of their lower
+    index in parallel (:func:`_row_counts`, :func:`_row_fill`).  The lists do not depend
+    on the thread count (rows sorted)."""
     n = pos.shape[0]
     start = np.zeros(n + 1, np.int64)
     if n == 0:
         return start, np.empty(0, np.int64)
     size, lo, dims = _grid(pos, 2.0 * rmax + skin)
     cell, cstart, order = _bin(pos, size, lo, dims)
-    rank = np.empty(n, np.int64)
+    xs, ys, zs, rs, bs = _cell_sorted(pos, rad, body, order)
+    cell_of = np.empty(n, np.int64)
     for m in range(n):
-        rank[order[m]] = m
+        cell_of[m] = cell[order[m]]
     nhit = np.empty(n, np.int64)
     cap = ROW_CAPACITY
     while True:
         hits = np.empty((n, cap), np.int64)
-        _scan_half(pos, rad, skin, dims, cell, cstart, order, rank, hits, nhit, body)
+        _scan_half(xs, ys, zs, rs, bs, skin, dims, cell_of, cstart, hits, nhit)
         need = nhit.max()
         if need <= cap:
             break
         cap = need      # a crowded cell (polydisperse or compressed): sweep again, wider
-    for i in range(n):
-        for k in range(nhit[i]):
-            start[min(i, hits[i, k]) + 1] += 1
-    for i in range(n):
-        start[i + 1] += start[i]
-    fill = start[:-1].copy()
-    nbr = np.empty(start[n], np.int64)
-    for i in range(n):
-        for k in range(nhit[i]):
-            j = hits[i, k]
-            a = min(i, j)
-            nbr[fill[a]] = max(i, j)
-            fill[a] += 1
+    nt = min(TRANSPOSE_PARTS, n)
+    cnt = np.zeros((nt, n), np.int64)
+    _row_counts(order, hits, nhit, cnt)
+    off = np.empty((nt, n), np.int64)
+    total = 0
+    for a in range(n):
+        start[a] = total
+        for t in range(nt):
+            off[t, a] = total
+            total += cnt[t, a]
+    start[n] = total
+    nbr = np.empty(total, np.int64)
+    _row_fill(order, hits, nhit, off, nbr)
     _sort_rows(start, nbr)
     return start, nbr
 
