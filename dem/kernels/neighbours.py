@@ -145,24 +145,12 @@ def _scan_half(xs, ys, zs, rs, bs, skin, dims, cell_of, cstart, hits, nhit):
 
 
 @njit(cache=True, error_model="numpy", parallel=True)
-def _row_counts(order, hits, nhit, cnt):
-    """cnt[t, a]: the pairs that part t of the sweep gives to row a = min(i, j) (original
-    indices)."""
-    nt = cnt.shape[0]
-    n = order.shape[0]
-    for t in prange(nt):
-        for m in range(t * n // nt, (t + 1) * n // nt):
-            i = order[m]
-            for k in range(nhit[m]):
-                j = order[hits[m, k]]
-                cnt[t, min(i, j)] += 1
-
-
-@njit(cache=True, error_model="numpy", parallel=True)
-def _row_fill(order, hits, nhit, off, nbr):
-    """Each part t of the sweep writes its pairs to its own slots of the rows (off[t, a]
-    onwards): the transposition to row min(i, j) in parallel, without write conflicts."""
-    nt = off.shape[0]
+def _to_rows(order, hits, nhit, slot, nbr, fill_pass):
+    """The pairs of the sweep (cell order) to row a = min(i, j) of the original indices, in
+    parallel without write conflicts: part t of the sweep counts its pairs per row into
+    slot[t, a] (count pass), then writes them to its own slots of each row, from slot[t, a]
+    on (fill pass, slot = the offsets)."""
+    nt = slot.shape[0]
     n = order.shape[0]
     for t in prange(nt):
         for m in range(t * n // nt, (t + 1) * n // nt):
@@ -170,8 +158,9 @@ def _row_fill(order, hits, nhit, off, nbr):
             for k in range(nhit[m]):
                 j = order[hits[m, k]]
                 a = min(i, j)
-                nbr[off[t, a]] = max(i, j)
-                off[t, a] += 1
+                if fill_pass:
+                    nbr[slot[t, a]] = max(i, j)
+                slot[t, a] += 1
 
 
 @njit(cache=True, error_model="numpy", parallel=True)
@@ -194,8 +183,8 @@ def build_pair_list(pos, rad, skin, rmax, body):
     body (N,) int64: the clump of each sphere (-1 free), members of one clump not paired.
     Row i holds the j > i, sorted.  The cell sweep finds each pair once, reading the
     particles in cell order (:func:`_scan_half`), then the pairs go to the row of their lower
-    index in parallel (:func:`_row_counts`, :func:`_row_fill`).  The lists do not depend
-    on the thread count (rows sorted)."""
+    index in parallel (:func:`_to_rows`).  The lists do not depend on the thread count
+    (rows sorted)."""
     n = pos.shape[0]
     start = np.zeros(n + 1, np.int64)
     if n == 0:
@@ -217,7 +206,7 @@ def build_pair_list(pos, rad, skin, rmax, body):
         cap = need      # a crowded cell (polydisperse or compressed): sweep again, wider
     nt = min(TRANSPOSE_PARTS, n)
     cnt = np.zeros((nt, n), np.int64)
-    _row_counts(order, hits, nhit, cnt)
+    _to_rows(order, hits, nhit, cnt, np.empty(0, np.int64), False)
     off = np.empty((nt, n), np.int64)
     total = 0
     for a in range(n):
@@ -227,7 +216,7 @@ def build_pair_list(pos, rad, skin, rmax, body):
             total += cnt[t, a]
     start[n] = total
     nbr = np.empty(total, np.int64)
-    _row_fill(order, hits, nhit, off, nbr)
+    _to_rows(order, hits, nhit, off, nbr, True)
     _sort_rows(start, nbr)
     return start, nbr
 

@@ -65,6 +65,36 @@ def test_pair_list_clustered_outlier_and_edge_cases():
     assert start.tolist() == [0] and nbr.size == 0
 
 
+def test_crowded_cells_clumps_and_threads_give_the_brute_force_list():
+    """A cluster denser than the sweep's first row capacity (it sweeps again, wider), clump
+    members never paired with each other, and the same list on 1 and 2 threads."""
+    import numba
+    rng = np.random.default_rng(11)
+    pos, rad = random_spheres(300, seed=5)
+    pos[:80] = 0.01 + rng.uniform(-5e-4, 5e-4, size=(80, 3))   # 80 spheres within 1 mm
+    body = np.full(len(pos), -1, np.int64)
+    for b, first in enumerate(range(100, 220, 4)):               # clumps of 4 adjacent indices
+        body[first:first + 4] = b
+        pos[first + 1:first + 4] = pos[first] + rng.uniform(-1e-3, 1e-3, size=(3, 3))
+    skin = 5e-4
+    want = {(i, j) for i, j in reference_pairs(pos, rad, skin)
+            if body[i] < 0 or body[i] != body[j]}
+    lists = []
+    old = numba.get_num_threads()
+    try:
+        for threads in (1, min(2, numba.config.NUMBA_NUM_THREADS)):
+            numba.set_num_threads(threads)
+            lists.append(build_pair_list(pos, rad, skin, rad.max(), body))
+    finally:
+        numba.set_num_threads(old)
+    got = csr_pairs(*lists[0])
+    assert got == want
+    assert max(sum(1 for p in got if p[0] == i) for i in range(80)) > 24   # past the capacity
+    assert any(body[i] >= 0 and body[j] >= 0 for i, j in got)              # clumps do meet
+    for a, b in zip(lists[0], lists[1]):
+        np.testing.assert_array_equal(a, b)
+
+
 def test_carry_history_keeps_surviving_pairs_and_zeros_new_ones():
     pos, rad = random_spheres(150, seed=8, box=0.015)
     skin = 3e-4
