@@ -98,16 +98,25 @@ def test_settled_pack_in_cylinder_stays_at_rest():
 
 
 def test_same_inputs_same_bits_and_split_runs():
-    a = _box_of_spheres(restitution=0.4, friction=0.5, gravity=(0, 0, -9.81), threads=1)
-    b = _box_of_spheres(restitution=0.4, friction=0.5, gravity=(0, 0, -9.81), threads=1)
-    for s in (a, b):
+    """The same inputs give the same bits.  A run split into calls is the same run to
+    rounding, not to the bit: the step at a call's boundary takes another path through the
+    kernels (the last step's half kick, then kick_drift at the next call, where inside a
+    call one fused kick does both) and rounds otherwise now and then (an ulp or two in a
+    velocity: 3.5e-18 m after 3 x 1,000 steps of this box, 1.7e-14 m after 30 x 100,
+    measured); a chaotic flow amplifies that into another realisation (README, Threads)."""
+    a, b, c = (_box_of_spheres(restitution=0.4, friction=0.5, gravity=(0, 0, -9.81), threads=1)
+               for _ in range(3))
+    for s in (a, b, c):
         s.set_time_step(0.2)
     a.run_steps(3000)
-    b.run_steps(1000)
-    b.run_steps(1234)
-    b.run_steps(766)
-    assert np.array_equal(a.positions, b.positions)
-    assert np.array_equal(a.angular_velocities, b.angular_velocities)
+    c.run_steps(3000)
+    assert np.array_equal(a.positions, c.positions)
+    assert np.array_equal(a.angular_velocities, c.angular_velocities)
+    for n in [100] * 30:
+        b.run_steps(n)
+    assert b.stats.steps == 3000
+    assert np.abs(a.positions - b.positions).max() < 1e-9        # m; spheres of R = 2 mm
+    assert np.abs(a.velocities - b.velocities).max() < 1e-6      # m/s
 
 
 def test_two_threads_bit_identical_between_runs():
