@@ -75,15 +75,16 @@ ROW_CAPACITY = 24   # hits per particle in the one-sweep build (more: sweep agai
 
 
 @njit(cache=True, error_model="numpy")
-def _cell_sorted(pos, rad, body, order):
-    """Positions, radii and clumps in cell order (structure of arrays): the sweep then reads
-    each cell's particles from consecutive memory."""
+def _cell_sorted(pos, rad, body, cell, order):
+    """Positions, radii, clumps and cells in cell order (structure of arrays): the sweep then
+    reads each cell's particles from consecutive memory."""
     n = order.shape[0]
     xs = np.empty(n)
     ys = np.empty(n)
     zs = np.empty(n)
     rs = np.empty(n)
     bs = np.empty(n, np.int64)
+    cs = np.empty(n, np.int64)
     for m in range(n):
         j = order[m]
         xs[m] = pos[j, 0]
@@ -91,7 +92,8 @@ def _cell_sorted(pos, rad, body, order):
         zs[m] = pos[j, 2]
         rs[m] = rad[j]
         bs[m] = body[j]
-    return xs, ys, zs, rs, bs
+        cs[m] = cell[j]
+    return xs, ys, zs, rs, bs, cs
 
 
 @njit(cache=True, error_model="numpy", parallel=True)
@@ -191,10 +193,7 @@ def build_pair_list(pos, rad, skin, rmax, body):
         return start, np.empty(0, np.int64)
     size, lo, dims = _grid(pos, 2.0 * rmax + skin)
     cell, cstart, order = _bin(pos, size, lo, dims)
-    xs, ys, zs, rs, bs = _cell_sorted(pos, rad, body, order)
-    cell_of = np.empty(n, np.int64)
-    for m in range(n):
-        cell_of[m] = cell[order[m]]
+    xs, ys, zs, rs, bs, cell_of = _cell_sorted(pos, rad, body, cell, order)
     nhit = np.empty(n, np.int64)
     cap = ROW_CAPACITY
     while True:
