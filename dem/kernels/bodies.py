@@ -20,6 +20,7 @@ rounding and its kinetic energy within a bounded O(dt^2) oscillation over long r
 """
 import math
 
+import numpy as np
 from numba import njit, prange
 
 
@@ -136,7 +137,7 @@ def _free_rotation(dt, w, x, y, z, R, L0, L1, L2, j0, j1, j2):
 
 
 @njit(cache=True, error_model="numpy", parallel=True, fastmath=True)
-def body_update(mode, dt, gravity, brange, bpos, bvel, bang, bquat, bmass, binert, bforce,
+def body_update(bchunks, mode, dt, gravity, brange, bpos, bvel, bang, bquat, bmass, binert, bforce,
                 btorque, broll, rel, roff, pos, vel, omg, force, torque, rollm, pos_build,
                 bmaxdisp):
     """Sum member loads into each body and integrate, as particle_update does for spheres.
@@ -147,78 +148,96 @@ def body_update(mode, dt, gravity, brange, bpos, bvel, bang, bquat, bmass, biner
     the body's motion: x = X + R r, v = V + w x (R r), w.  bmaxdisp (nb,) gets each body's
     largest member displacement^2 since the last list build.  broll (nb,) gets the sum of
     the members' type-A rolling resistance rollm (N m; a couple, no lever), applied by
-    _roll_resist after each kick of the angular momentum.
+    _roll_resist after each kick of the angular momentum.  bchunks (T + 1,): the bodies of
+    each thread (:func:`body_chunks`: those whose members the thread's particle chunk holds).
     """
-    nb = bpos.shape[0]
     h = 0.5 * dt
-    for b in prange(nb):
-        m = bmass[b]
-        if mode != 3:
-            fx = m * gravity[0]
-            fy = m * gravity[1]
-            fz = m * gravity[2]
-            tx = 0.0
-            ty = 0.0
-            tz = 0.0
-            mr = 0.0
-            X, Y, Z = bpos[b, 0], bpos[b, 1], bpos[b, 2]
-            for i in range(brange[b, 0], brange[b, 1]):
-                mr += rollm[i]
-                gx, gy, gz = force[i, 0], force[i, 1], force[i, 2]
-                rx, ry, rz = pos[i, 0] - X, pos[i, 1] - Y, pos[i, 2] - Z
-                fx += gx
-                fy += gy
-                fz += gz
-                tx += torque[i, 0] + ry * gz - rz * gy
-                ty += torque[i, 1] + rz * gx - rx * gz
-                tz += torque[i, 2] + rx * gy - ry * gx
-            bforce[b, 0] = fx
-            bforce[b, 1] = fy
-            bforce[b, 2] = fz
-            btorque[b, 0] = tx
-            btorque[b, 1] = ty
-            btorque[b, 2] = tz
-            broll[b] = mr
-        if mode == 0:
-            continue
-        fx, fy, fz = bforce[b, 0], bforce[b, 1], bforce[b, 2]
-        tx, ty, tz = btorque[b, 0], btorque[b, 1], btorque[b, 2]
-        im = h / m
-        j0, j1, j2 = 1.0 / binert[b, 0], 1.0 / binert[b, 1], 1.0 / binert[b, 2]
-        nkick = 1 if mode == 1 or mode == 3 else 2
-        mr = broll[b]
-        qw, qx, qy, qz = bquat[b, 0], bquat[b, 1], bquat[b, 2], bquat[b, 3]
-        R = quat_to_matrix(qw, qx, qy, qz)      # the orientation the loads were evaluated at
-        vx, vy, vz = bvel[b, 0], bvel[b, 1], bvel[b, 2]
-        L0, L1, L2 = bang[b, 0], bang[b, 1], bang[b, 2]
-        for _ in range(nkick):
-            vx += fx * im
-            vy += fy * im
-            vz += fz * im
-            L0 += tx * h
-            L1 += ty * h
-            L2 += tz * h
-            if mr > 0.0:
-                L0, L1, L2 = _roll_resist(L0, L1, L2, mr, h, R, j0, j1, j2)
-        bvel[b, 0], bvel[b, 1], bvel[b, 2] = vx, vy, vz
-        bang[b, 0], bang[b, 1], bang[b, 2] = L0, L1, L2
-        moved = mode >= 2
-        if moved:
-            qw, qx, qy, qz, l0, l1, l2 = _free_rotation(dt, qw, qx, qy, qz, R, L0, L1, L2,
-                                                        j0, j1, j2)
-            bquat[b, 0], bquat[b, 1], bquat[b, 2], bquat[b, 3] = qw, qx, qy, qz
-            bpos[b, 0] += dt * vx
-            bpos[b, 1] += dt * vy
-            bpos[b, 2] += dt * vz
-            R = quat_to_matrix(qw, qx, qy, qz)
-            # w = R I^-1 l with l the momentum in the new body frame (= R^T L to rounding)
-            wx, wy, wz = _to_world(R, l0 * j0, l1 * j1, l2 * j2)
-        else:
-            wx, wy, wz = _omega(R, L0, L1, L2, j0, j1, j2)
-        dmax2 = _move_members(b, moved, brange, bpos, bvel, R, wx, wy, wz, rel, roff, pos, vel,
-                              omg, pos_build)
-        if moved:
-            bmaxdisp[b] = dmax2
+    for c in prange(bchunks.shape[0] - 1):
+        for b in range(bchunks[c], bchunks[c + 1]):
+            m = bmass[b]
+            if mode != 3:
+                fx = m * gravity[0]
+                fy = m * gravity[1]
+                fz = m * gravity[2]
+                tx = 0.0
+                ty = 0.0
+                tz = 0.0
+                mr = 0.0
+                X, Y, Z = bpos[b, 0], bpos[b, 1], bpos[b, 2]
+                for i in range(brange[b, 0], brange[b, 1]):
+                    mr += rollm[i]
+                    gx, gy, gz = force[i, 0], force[i, 1], force[i, 2]
+                    rx, ry, rz = pos[i, 0] - X, pos[i, 1] - Y, pos[i, 2] - Z
+                    fx += gx
+                    fy += gy
+                    fz += gz
+                    tx += torque[i, 0] + ry * gz - rz * gy
+                    ty += torque[i, 1] + rz * gx - rx * gz
+                    tz += torque[i, 2] + rx * gy - ry * gx
+                bforce[b, 0] = fx
+                bforce[b, 1] = fy
+                bforce[b, 2] = fz
+                btorque[b, 0] = tx
+                btorque[b, 1] = ty
+                btorque[b, 2] = tz
+                broll[b] = mr
+            if mode == 0:
+                continue
+            fx, fy, fz = bforce[b, 0], bforce[b, 1], bforce[b, 2]
+            tx, ty, tz = btorque[b, 0], btorque[b, 1], btorque[b, 2]
+            im = h / m
+            j0, j1, j2 = 1.0 / binert[b, 0], 1.0 / binert[b, 1], 1.0 / binert[b, 2]
+            nkick = 1 if mode == 1 or mode == 3 else 2
+            mr = broll[b]
+            qw, qx, qy, qz = bquat[b, 0], bquat[b, 1], bquat[b, 2], bquat[b, 3]
+            R = quat_to_matrix(qw, qx, qy, qz)      # the orientation the loads were evaluated at
+            vx, vy, vz = bvel[b, 0], bvel[b, 1], bvel[b, 2]
+            L0, L1, L2 = bang[b, 0], bang[b, 1], bang[b, 2]
+            for _ in range(nkick):
+                vx += fx * im
+                vy += fy * im
+                vz += fz * im
+                L0 += tx * h
+                L1 += ty * h
+                L2 += tz * h
+                if mr > 0.0:
+                    L0, L1, L2 = _roll_resist(L0, L1, L2, mr, h, R, j0, j1, j2)
+            bvel[b, 0], bvel[b, 1], bvel[b, 2] = vx, vy, vz
+            bang[b, 0], bang[b, 1], bang[b, 2] = L0, L1, L2
+            moved = mode >= 2
+            if moved:
+                qw, qx, qy, qz, l0, l1, l2 = _free_rotation(dt, qw, qx, qy, qz, R, L0, L1, L2,
+                                                            j0, j1, j2)
+                bquat[b, 0], bquat[b, 1], bquat[b, 2], bquat[b, 3] = qw, qx, qy, qz
+                bpos[b, 0] += dt * vx
+                bpos[b, 1] += dt * vy
+                bpos[b, 2] += dt * vz
+                R = quat_to_matrix(qw, qx, qy, qz)
+                # w = R I^-1 l with l the momentum in the new body frame (= R^T L to rounding)
+                wx, wy, wz = _to_world(R, l0 * j0, l1 * j1, l2 * j2)
+            else:
+                wx, wy, wz = _omega(R, L0, L1, L2, j0, j1, j2)
+            dmax2 = _move_members(b, moved, brange, bpos, bvel, R, wx, wy, wz, rel, roff, pos, vel,
+                                  omg, pos_build)
+            if moved:
+                bmaxdisp[b] = dmax2
+
+
+@njit(cache=True, error_model="numpy")
+def body_chunks(brange, chunks):
+    """Body boundaries (T + 1,) matching the particle boundaries chunks (T + 1,): chunk c gets
+    the bodies whose first member lies in its particle range (members are contiguous)."""
+    nb = brange.shape[0]
+    nc = chunks.shape[0] - 1
+    out = np.empty(nc + 1, np.int64)
+    out[0] = 0
+    b = 0
+    for c in range(1, nc):
+        while b < nb and brange[b, 0] < chunks[c]:
+            b += 1
+        out[c] = b
+    out[nc] = nb
+    return out
 
 
 @njit(inline="always")

@@ -24,7 +24,7 @@ from numba import njit, prange
 from dem.contact.normal import hertz as normal_law  # slot: normal
 from dem.contact.tangential import history as tangential_law  # slot: tangential
 from dem.contact.rolling import cdt as rolling_law  # slot: rolling
-from dem.kernels.bodies import body_update
+from dem.kernels.bodies import body_chunks, body_update
 from dem.kernels.bonds import bond_forces
 from dem.kernels.neighbours import balanced_chunks, build_pair_list, build_wall_list, carry_history
 from dem.kernels.walls import closest_point, to_wall_frame
@@ -32,6 +32,9 @@ from dem.kernels.walls import closest_point, to_wall_frame
 # columns of the per-pair-of-materials table
 E_EFF, G_EFF, BETA, MU, MU_R, DAMP_N, DAMP_T, ETA_R = 0, 1, 2, 3, 4, 5, 6, 7
 MAX_WALL_CONTACTS = 8      # simultaneous wall contacts kept per particle (history slots)
+# Pair buffers are tracked in blocks of 2**BLOCK_SHIFT particles: a chunk marks the blocks it
+# wrote, and the per-particle pass reads (and zeroes) only those of the other chunks' buffers
+BLOCK_SHIFT = 4
 
 
 @njit(inline="always")
@@ -72,7 +75,7 @@ def _spin_kick(wx, wy, wz, tx, ty, tz, mroll, ii):
 
 @njit(cache=True, error_model="numpy", parallel=True, fastmath=True)
 def pair_forces(pos, vel, omg, rad, mass, mat, start, nbr, hist, hroll, chunks, table,
-                dt, ftbuf, counts, cidx, crow, cgeo, roff):
+                dt, ftbuf, counts, cidx, crow, cgeo, roff, dirty):
     """Forces and torques of every pair in contact, into per-chunk buffers ftbuf (T, N, 8):
     force in columns 0-2, torque in 3-5, the magnitude of the type-A rolling resistance in 6
     (applied by the integrator), 7 unused (one 64-byte line per particle and contact side).
@@ -86,12 +89,16 @@ def pair_forces(pos, vel, omg, rad, mass, mat, start, nbr, hist, hroll, chunks, 
     the geometry in the contact loop instead of cgeo, and a per-entry "touched" byte
     instead of reading the history for stale contacts, both measured slower.)  roff (N, 3):
     each sphere's offset from its clump's centre of mass (zero for a free sphere), for the
-    lever of rolling friction.
+    lever of rolling friction.  dirty (T, N / 2**BLOCK_SHIFT + 1) uint8: chunk c sets
+    dirty[c, i >> BLOCK_SHIFT] for every particle i it writes (cleared here first: the
+    per-particle pass has read and zeroed the blocks of the previous step).
     """
     nchunk = chunks.shape[0] - 1
     has_hroll = hroll.shape[0] > 0
     for c in prange(nchunk):
         fb = ftbuf[c]
+        dflag = dirty[c]
+        dflag[:] = 0
         base = start[chunks[c]]
         m = base
         for i in range(chunks[c], chunks[c + 1]):
@@ -185,13 +192,15 @@ def pair_forces(pos, vel, omg, rad, mass, mat, start, nbr, hist, hroll, chunks, 
             fb[j, 5] += tjz - aj * cz
             fb[i, 6] += mri
             fb[j, 6] += mrj
+            dflag[i >> BLOCK_SHIFT] = 1
+            dflag[j >> BLOCK_SHIFT] = 1
 
 
 @njit(cache=True, error_model="numpy", parallel=True, fastmath=True)
 def particle_update(mode, pos, vel, omg, rad, mass, inertia, mat, force, torque, rollm, ftbuf,
                     gravity, dt, wstart, welem, etype, eparam, ewall, wstate, wmat, table,
                     wslot, wnslot, whist, whroll, wforce_buf, wtorque_buf, pchunks, counts,
-                    pos_build, maxdisp, cand, cand_f, body, roff):
+                    pos_build, maxdisp, cand, cand_f, body, roff, dirty):
     """Per particle: sum pair buffers, add gravity and wall contacts, integrate.
 
     mode 0: forces only; 1: forces then final half kick; 2: final half kick, then the next
@@ -199,6 +208,8 @@ def particle_update(mode, pos, vel, omg, rad, mass, inertia, mat, force, torque,
     Clump members (body[i] >= 0) get their contact loads only (no gravity, no motion):
     bodies.body_update sums them into the body and moves the members.  rollm (N,) gets the
     magnitude of each sphere's type-A rolling resistance (N m), which the kicks apply.
+    Of the pair buffers only the blocks marked in dirty are read (and zeroed): the others
+    are zero (pair_forces).
     """
     nchunk = pchunks.shape[0] - 1
     nbuf = ftbuf.shape[0]
@@ -226,7 +237,10 @@ def particle_update(mode, pos, vel, omg, rad, mass, inertia, mat, force, torque,
             ty = 0.0
             tz = 0.0
             mr = 0.0
+            blk = i >> BLOCK_SHIFT
             for b in range(nbuf):
+                if dirty[b, blk] == 0:
+                    continue
                 fx += ftbuf[b, i, 0]
                 fy += ftbuf[b, i, 1]
                 fz += ftbuf[b, i, 2]
@@ -508,14 +522,20 @@ def _wall_shift(wstate, wbuild, extent):
 
 
 @njit(cache=True, error_model="numpy")
-def _pair_chunks(pos, rad, start, nbr, nchunks):
-    """Row boundaries giving each thread about the same work: a list entry costs 1, a
-    touching pair 3 more (the dense bottom of a bed would otherwise load one thread)."""
+def _work_chunks(pos, rad, start, nbr, wstart, nchunks):
+    """Particle boundaries giving each thread about the same work, one partition for the
+    pair loop, the per-particle pass and the clump update, so that each thread reads the
+    loads and positions that it wrote itself (in its own core's cache): a list entry costs
+    1, a touching pair 3 more (the dense bottom of a bed would otherwise load one thread), a
+    particle 1 and a wall candidate 4."""
     n = start.shape[0] - 1
+    nwl = wstart.shape[0] - 1
     cum = np.empty(n + 1, np.int64)
     cum[0] = 0
     for i in range(n):
-        w = start[i + 1] - start[i]
+        w = start[i + 1] - start[i] + 1
+        if i < nwl:
+            w += 4 * (wstart[i + 1] - wstart[i])
         for k in range(start[i], start[i + 1]):
             j = nbr[k]
             d2 = ((pos[i, 0] - pos[j, 0]) ** 2 + (pos[i, 1] - pos[j, 1]) ** 2
@@ -523,16 +543,6 @@ def _pair_chunks(pos, rad, start, nbr, nchunks):
             if d2 < (rad[i] + rad[j]) ** 2:
                 w += 3
         cum[i + 1] = cum[i] + w
-    return balanced_chunks(cum, nchunks)
-
-
-@njit(cache=True, error_model="numpy")
-def _particle_chunks(wstart, nchunks):
-    """Particle boundaries of equal work: a particle costs 1, a wall candidate 4 more."""
-    n = wstart.shape[0] - 1
-    cum = np.empty(n + 1, np.int64)
-    for i in range(n + 1):
-        cum[i] = i + 4 * wstart[i]
     return balanced_chunks(cum, nchunks)
 
 
@@ -560,6 +570,7 @@ def advance(nsteps, t, dt, forces_valid, gravity, skin, pos, vel, omg, rad, mass
             rmax = rad[i]
     nbuf = nthreads
     ftbuf = np.zeros((nbuf, n, 8))
+    dirty = np.zeros((nbuf, (n >> BLOCK_SHIFT) + 1), np.uint8)
     wfb = np.zeros((nthreads, nw, 3))
     wtb = np.zeros((nthreads, nw, 3))
     counts = np.zeros((nthreads, 2), np.int64)
@@ -568,8 +579,8 @@ def advance(nsteps, t, dt, forces_valid, gravity, skin, pos, vel, omg, rad, mass
     bmaxdisp = np.zeros(max(nb, 1))
     cand = np.zeros((nthreads, 4 * MAX_WALL_CONTACTS, 3), np.int64)
     cand_f = np.zeros((nthreads, 4 * MAX_WALL_CONTACTS, 7))
-    pchunks = _particle_chunks(wstart, nthreads)
-    chunks = _pair_chunks(pos, rad, start, nbr, nthreads)
+    chunks = _work_chunks(pos, rad, start, nbr, wstart, nthreads)
+    bchunks = body_chunks(brange, chunks)
     cidx = np.empty(nbr.shape[0], np.int32)
     crow = np.empty(nbr.shape[0], np.int32)
     cgeo = np.empty((nbr.shape[0], 4))
@@ -581,10 +592,10 @@ def advance(nsteps, t, dt, forces_valid, gravity, skin, pos, vel, omg, rad, mass
     for step in range(-1 if not forces_valid else 0, nsteps):
         if step >= 0:
             if step == 0:
-                kick_drift(pos, vel, omg, mass, inertia, force, torque, rollm, dt, pchunks,
+                kick_drift(pos, vel, omg, mass, inertia, force, torque, rollm, dt, chunks,
                            pos_build, maxdisp, body)
                 if nb > 0:
-                    body_update(3, dt, gravity, brange, bpos, bvel, bang, bquat, bmass, binert,
+                    body_update(bchunks, 3, dt, gravity, brange, bpos, bvel, bang, bquat, bmass, binert,
                                 bforce, btorque, broll, rel, roff, pos, vel, omg, force, torque,
                                 rollm, pos_build, bmaxdisp)
             update_walls(t, dt, wstate, wvel_t, wvel_v, wnseg, wremove, waxis, womega)
@@ -609,8 +620,8 @@ def advance(nsteps, t, dt, forces_valid, gravity, skin, pos, vel, omg, rad, mass
                 wbuild[w, 3] = wstate[w, 23]
             maxdisp[:] = 0.0
             bmaxdisp[:] = 0.0
-            chunks = _pair_chunks(pos, rad, start, nbr, nthreads)
-            pchunks = _particle_chunks(wstart, nthreads)
+            chunks = _work_chunks(pos, rad, start, nbr, wstart, nthreads)
+            bchunks = body_chunks(brange, chunks)
             cidx = np.empty(nbr.shape[0], np.int32)
             crow = np.empty(nbr.shape[0], np.int32)
             cgeo = np.empty((nbr.shape[0], 4))
@@ -618,19 +629,20 @@ def advance(nsteps, t, dt, forces_valid, gravity, skin, pos, vel, omg, rad, mass
         # the set-up evaluation (step -1) reads the contact history without advancing it
         dt_hist = 0.0 if step < 0 else dt
         pair_forces(pos, vel, omg, rad, mass, mat, start, nbr, hist, hroll, chunks, table,
-                    dt_hist, ftbuf, counts, cidx, crow, cgeo, roff)
+                    dt_hist, ftbuf, counts, cidx, crow, cgeo, roff, dirty)
         if nbond > 0:
             nbroken += bond_forces(pos, vel, omg, rad, bd_i, bd_j, bd_par, bd_state, bd_flag,
                                    bd_time, dt_hist, t, ftbuf[0])
+            dirty[0, :] = 1
         wfb[:, :, :] = 0.0
         wtb[:, :, :] = 0.0
         mode = 0 if step < 0 else (1 if step == nsteps - 1 else 2)
         particle_update(mode, pos, vel, omg, rad, mass, inertia, mat, force, torque, rollm, ftbuf,
                         gravity, dt_hist, wstart, welem, etype, eparam, ewall, wstate, wmat,
-                        table, wslot, wnslot, whist, whroll, wfb, wtb, pchunks, counts, pos_build,
-                        maxdisp, cand, cand_f, body, roff)
+                        table, wslot, wnslot, whist, whroll, wfb, wtb, chunks, counts, pos_build,
+                        maxdisp, cand, cand_f, body, roff, dirty)
         if nb > 0:
-            body_update(mode, dt_hist, gravity, brange, bpos, bvel, bang, bquat, bmass, binert,
+            body_update(bchunks, mode, dt_hist, gravity, brange, bpos, bvel, bang, bquat, bmass, binert,
                         bforce, btorque, broll, rel, roff, pos, vel, omg, force, torque, rollm,
                         pos_build, bmaxdisp)
         for w in range(nw):

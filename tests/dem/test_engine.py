@@ -132,6 +132,42 @@ def test_two_threads_bit_identical_between_runs():
     assert np.array_equal(runs[0], runs[1])
 
 
+def test_two_threads_give_the_loads_of_one():
+    """A dense jumble of spheres and clumps numbered at random, so that most contacts join
+    particles of the two threads' chunks: after one step the velocities on two threads are
+    those on one to rounding (the threads' pair buffers are summed in another order).  A
+    contact lost between the buffers (pair_forces marks the blocks of particles it wrote,
+    the per-particle pass reads only those) would change a velocity by a whole contact."""
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("numba has a single thread on this machine")
+    from dem.templates import SeedTemplate
+    rng = np.random.default_rng(11)
+    g = np.stack(np.meshgrid(*[np.arange(8)] * 3, indexing="ij"), -1).reshape(-1, 3)
+    spheres = 1.9 * R * g + rng.normal(0.0, 0.05 * R, g.shape)         # ~5 % overlaps
+    clumps = (np.array([3.1, 1.9, 1.9]) * R * g[:256] + [0.0, 0.0, 16 * R]
+              + rng.normal(0.0, 0.05 * R, (256, 3)))
+    two = SeedTemplate([[-0.6 * R, 0, 0], [0.6 * R, 0, 0]], [R, R])
+    order = rng.permutation(len(spheres) + len(clumps))
+    out = []
+    for threads in (1, 2):
+        sim = dem.Simulation(gravity=(0, 0, -9.81), threads=threads)
+        m = sim.add_material("m", density=RHO, shear_modulus=1e7, poisson=0.3)
+        sim.set_interaction(m, m, restitution=0.4, friction=0.5, rolling_friction=0.1)
+        for k in np.array_split(order, 16):      # spheres and clumps interleaved in memory
+            sim.add_spheres(m, positions=spheres[k[k < len(spheres)]], radii=R)
+            c = k[k >= len(spheres)] - len(spheres)
+            if len(c):
+                sim.add_clumps(two, m, positions=clumps[c])
+        sim.set_time_step(0.2)
+        sim.run_steps(1)
+        assert sim.n_pair_contacts > 1500
+        out.append((sim.velocities.copy(), sim.clump_velocities.copy(),
+                    sim.clump_angular_velocities.copy()))
+    numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+    for a, b in zip(*out):
+        assert np.abs(a - b).max() <= 1e-9 * np.abs(a).max() + 1e-15
+
+
 def test_different_seed_different_state():
     a = _box_of_spheres(seed=1)
     b = _box_of_spheres(seed=2)
