@@ -24,7 +24,7 @@ from numba import njit, prange
 from dem.contact.normal import hertz as normal_law  # slot: normal
 from dem.contact.tangential import history as tangential_law  # slot: tangential
 from dem.contact.rolling import cdt as rolling_law  # slot: rolling
-from dem.kernels.bodies import body_chunks, body_update
+from dem.kernels.bodies import body_aos, body_chunks, body_soa, body_update
 from dem.kernels.bonds import bond_forces
 from dem.kernels.neighbours import balanced_chunks, build_pair_list, build_wall_list, carry_history
 from dem.kernels.walls import closest_point, to_wall_frame
@@ -577,6 +577,9 @@ def advance(nsteps, t, dt, forces_valid, gravity, skin, pos, vel, omg, rad, mass
     maxdisp = np.zeros(nthreads)
     nb = bpos.shape[0]
     bmaxdisp = np.zeros(max(nb, 1))
+    # the bodies' state in rows during the call (vector code), back at the end
+    bS, bK, bD, bM, bflag = body_soa(bpos, bvel, bang, bquat, bmass, binert, bforce, btorque,
+                                     broll, nthreads)
     cand = np.zeros((nthreads, 4 * MAX_WALL_CONTACTS, 3), np.int64)
     cand_f = np.zeros((nthreads, 4 * MAX_WALL_CONTACTS, 7))
     chunks = _work_chunks(pos, rad, start, nbr, wstart, nthreads)
@@ -595,9 +598,8 @@ def advance(nsteps, t, dt, forces_valid, gravity, skin, pos, vel, omg, rad, mass
                 kick_drift(pos, vel, omg, mass, inertia, force, torque, rollm, dt, chunks,
                            pos_build, maxdisp, body)
                 if nb > 0:
-                    body_update(bchunks, 3, dt, gravity, brange, bpos, bvel, bang, bquat, bmass, binert,
-                                bforce, btorque, broll, rel, roff, pos, vel, omg, force, torque,
-                                rollm, pos_build, bmaxdisp)
+                    body_update(bchunks, 3, dt, gravity, brange, bS, bK, bD, bM, bflag, rel, roff,
+                                pos, vel, omg, force, torque, rollm, pos_build, bmaxdisp)
             update_walls(t, dt, wstate, wvel_t, wvel_v, wnseg, wremove, waxis, womega)
             t += dt
         dmax = math.sqrt(max(maxdisp.max(), bmaxdisp.max()))
@@ -642,9 +644,8 @@ def advance(nsteps, t, dt, forces_valid, gravity, skin, pos, vel, omg, rad, mass
                         table, wslot, wnslot, whist, whroll, wfb, wtb, chunks, counts, pos_build,
                         maxdisp, cand, cand_f, body, roff, dirty)
         if nb > 0:
-            body_update(bchunks, mode, dt_hist, gravity, brange, bpos, bvel, bang, bquat, bmass, binert,
-                        bforce, btorque, broll, rel, roff, pos, vel, omg, force, torque, rollm,
-                        pos_build, bmaxdisp)
+            body_update(bchunks, mode, dt_hist, gravity, brange, bS, bK, bD, bM, bflag, rel,
+                        roff, pos, vel, omg, force, torque, rollm, pos_build, bmaxdisp)
         for w in range(nw):
             for d in range(3):
                 s1 = 0.0
@@ -654,6 +655,8 @@ def advance(nsteps, t, dt, forces_valid, gravity, skin, pos, vel, omg, rad, mass
                     s2 += wtb[c, w, d]
                 wforce[w, d] = s1
                 wtorque[w, d] = s2
+    if nb > 0:
+        body_aos(bS, bD, bpos, bvel, bang, bquat, bforce, btorque, broll)
     stats[0] = counts[:, 0].sum()
     stats[1] = counts[:, 1].sum()
     stats[2] = rebuilds

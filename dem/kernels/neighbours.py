@@ -261,12 +261,18 @@ def balanced_chunks(start, nchunks):
     return b
 
 
+WALL_ROW_CAPACITY = 16   # wall candidates per particle in the one-pass build (more: again)
+
+
 @njit(cache=True, error_model="numpy", parallel=True)
-def _scan_walls(pos, rad, skin, etype, eparam, ewall, wstate, box, start, elems, fill_pass):
+def _scan_walls(pos, rad, skin, etype, eparam, ewall, wstate, box, hits, nhit):
+    """Per particle, the elements of active walls within radius + skin: the first
+    hits.shape[1] of them to hits[i, :], their true number to nhit[i]."""
     n = pos.shape[0]
     ne = etype.shape[0]
+    cap = hits.shape[1]
     for i in prange(n):
-        k = start[i] if fill_pass else 0
+        k = 0
         cut = rad[i] + skin
         for e in range(ne):
             w = ewall[e]
@@ -278,23 +284,34 @@ def _scan_walls(pos, rad, skin, etype, eparam, ewall, wstate, box, start, elems,
                 continue
             r = closest_point(etype[e], eparam[e], px, py, pz)
             if r[6] < cut:
-                if fill_pass:
-                    elems[k] = e
+                if k < cap:
+                    hits[i, k] = e
                 k += 1
-        if not fill_pass:
-            start[i + 1] = k
+        nhit[i] = k
 
 
 @njit(cache=True, error_model="numpy")
 def build_wall_list(pos, rad, skin, etype, eparam, ewall, wstate):
-    """Per particle (CSR), the wall elements of active walls within radius + skin."""
+    """Per particle (CSR), the wall elements of active walls within radius + skin, in
+    element order.  One sweep into rows of a fixed capacity (min(elements, 16)), again
+    wider if a particle has more candidates (the geometry tests are the cost)."""
     n = pos.shape[0]
     start = np.zeros(n + 1, np.int64)
-    dummy = np.empty(0, np.int64)
     box = element_boxes(etype, eparam)
-    _scan_walls(pos, rad, skin, etype, eparam, ewall, wstate, box, start, dummy, False)
+    cap = max(1, min(etype.shape[0], WALL_ROW_CAPACITY))
+    nhit = np.zeros(n, np.int64)
+    while True:
+        hits = np.empty((n, cap), np.int64)
+        _scan_walls(pos, rad, skin, etype, eparam, ewall, wstate, box, hits, nhit)
+        need = nhit.max() if n > 0 else 0
+        if need <= cap:
+            break
+        cap = need
     for i in range(n):
-        start[i + 1] += start[i]
+        start[i + 1] = start[i] + nhit[i]
     elems = np.empty(start[n], np.int64)
-    _scan_walls(pos, rad, skin, etype, eparam, ewall, wstate, box, start, elems, True)
+    for i in range(n):
+        a = start[i]
+        for k in range(nhit[i]):
+            elems[a + k] = hits[i, k]
     return start, elems

@@ -128,6 +128,45 @@ def test_free_clump_keeps_angular_momentum_and_energy():
     assert np.allclose(sim.clump_positions[0], 0.0)
 
 
+def test_fast_spin_takes_the_exact_rotation_and_keeps_its_invariants():
+    """A body turning by about 0.5 rad a step: its sub-rotations leave the range of the
+    vector loop's series for cos and sin (0.2 rad) and go through the exact path
+    (bodies._integrate_exact); a slow body beside it stays in the vector loop.  Both keep
+    their angular momentum to rounding and their kinetic energy within the splitting's
+    bounded error, the fast one to a few per cent at this huge step."""
+    sim, m = _sim()
+    t = SeedTemplate.ellipsoid(L, W, T, 5)
+    sim.add_clumps(t, m, positions=[[0, 0, 0], [0.1, 0, 0]],
+                   angular_velocities=[[25000.0, 15000.0, -6000.0], [40.0, 25.0, -10.0]],
+                   orientations=[[0.9, 0.1, 0.3, 0.2], [0.9, 0.1, 0.3, 0.2]])
+    sim.time_step = 2e-5
+    w = np.linalg.norm(sim.clump_angular_velocities, axis=1)
+    assert w[0] * 2e-5 > 0.4 and w[1] * 2e-5 < 1e-3
+    # where it has turned to after 10 steps (about 5 rad): as with a 100 times finer step
+    fine, m2 = _sim()
+    fine.add_clumps(t, m2, positions=[[0, 0, 0]],
+                    angular_velocities=[sim.clump_angular_velocities[0]],
+                    orientations=[[0.9, 0.1, 0.3, 0.2]])
+    fine.time_step = 2e-7
+    fine.run_steps(1000)
+    q0 = sim.clump_orientations[0].copy()
+    sim.run_steps(10)
+    q, qf = sim.clump_orientations[0], fine.clump_orientations[0]
+    assert abs(q @ q0) < 0.9 and abs(q @ qf) > 0.999
+    L0 = sim.clump_angular_momenta.copy()
+    e0 = 0.5 * np.einsum("bi,bi->b", L0, sim.clump_angular_velocities)
+    energies = []
+    for _ in range(20):
+        sim.run_steps(100)
+        energies.append(0.5 * np.einsum("bi,bi->b", sim.clump_angular_momenta,
+                                        sim.clump_angular_velocities))
+    e = np.array(energies) / e0
+    L_err = np.abs(sim.clump_angular_momenta - L0).max()
+    assert L_err < 1e-12 * np.linalg.norm(L0, axis=1).max()
+    assert np.abs(e[:, 0] - 1).max() < 0.05 and np.abs(e[:, 1] - 1).max() < 1e-6
+    assert np.allclose(np.linalg.norm(sim.clump_orientations, axis=1), 1.0, atol=1e-12)
+
+
 def _body_omega(sim):
     """Angular velocity in the principal frame, ordered by principal moment."""
     from scipy.spatial.transform import Rotation
