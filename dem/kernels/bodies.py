@@ -114,11 +114,11 @@ def _free_rotation(dt, w, x, y, z, R, L0, L1, L2, j0, j1, j2):
 
 # Rows of the structure-of-arrays body state that advance keeps during a call (the
 # integration is a loop over bodies that the compiler turns into 4-wide vector code only when
-# every quantity is a contiguous row: measured 69 -> 17 ns a body for the free rotation)
-SX, SV, SL, SQ = 0, 3, 6, 9           # state S (13, nb): position, velocity, momentum, quaternion
-KJ, KM = 0, 3                         # constants K (4, nb): inverse principal moments, mass
-LF, LT, LR = 0, 3, 6                  # loads D (7, nb): force, torque, rolling resistance
-MR_, MW = 0, 9                        # motion M (12, nb): orientation matrix, angular velocity
+# every quantity is a contiguous row); nv = the bodies padded (body_soa)
+SX, SV, SL, SQ = 0, 3, 6, 9           # state S (13, nv): position, velocity, momentum, quaternion
+KJ, KM = 0, 3                         # constants K (4, nv): inverse principal moments, mass
+LF, LT, LR = 0, 3, 6                  # loads D (7, nv): force, torque, rolling resistance
+MR_, MW = 0, 9                        # motion M (12, nv): orientation matrix, angular velocity
 
 
 VBLOCK = 32     # bodies of one block of the vector loop; the rows are padded to whole blocks
@@ -177,7 +177,8 @@ def _fmax(a, b):
 def _cos_sin_poly(x):
     """(cos x, sin x) by the Taylor series to x^10 / x^9, exact to rounding for |x| <= 0.1
     (the first term left out is below 4e-18 relative): no branch, so that the loop over
-    bodies is vector code.  Larger angles are flagged and redone by :func:`_cos_sin`."""
+    bodies is vector code.  Larger angles are flagged and redone by :func:`_integrate_exact`
+    (with :func:`_cos_sin`)."""
     x2 = x * x
     s = x * (1.0 + x2 * (-1.0 / 6.0 + x2 * (1.0 / 120.0 + x2 * (-1.0 / 5040.0
                                                                  + x2 * (1.0 / 362880.0)))))
@@ -290,9 +291,9 @@ def _integrate(nkick, moved, dt, px, py, pz, vx_, vy_, vz_, lx, ly, lz, qw_, qx_
     angular velocity.  The state it changes comes as one array a component (the rows of S,
     see :func:`body_update`): LLVM turns this loop into 4-wide vector code only when it can
     tell that no two written rows overlap, which it cannot for rows of one 2-D array, and
-    Numba marks the separate array arguments of a parallel loop as not aliased (measured on
-    Study B's seed box: 151 -> 44 ns a body on one core).  No branches on data for the same
-    reason.  A body that turns by more than 0.2 rad in a sub-rotation keeps its orientation
+    Numba marks the separate array arguments of a parallel loop as not aliased (measured
+    for 5,272 bodies, Study B's seed count: 151 -> 44 ns a body on one core).  No branches on
+    data for the same reason.  A body that turns by more than 0.2 rad in a sub-rotation keeps its orientation
     and position here and gets flag 1: :func:`_integrate_exact` moves it."""
     h = 0.5 * dt
     k2 = 1.0 if nkick == 2 else 0.0
