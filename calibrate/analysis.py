@@ -275,8 +275,11 @@ def format_report(results: dict) -> str:
 
 
 def write_plots(results: dict, rsm: ResponseSurface, data: pd.DataFrame,
-                factors: list[str], responses: list[str], directory: str | Path) -> list[Path]:
-    """Predicted-vs-observed, 2-factor contour slices and (two-level) effects Pareto PNGs."""
+                factors: list[str], responses: list[str], directory: str | Path,
+                chosen: dict | None = None, targets: dict | None = None) -> list[Path]:
+    """Predicted-vs-observed, 2-factor contour slices (with the design runs, and the
+    ``chosen`` point and ``targets`` response -> value when given) and (two-level) effects
+    Pareto PNGs."""
     from surrogates.plots import contour_slices, effects_pareto, predicted_vs_observed
 
     directory = Path(directory)
@@ -305,6 +308,9 @@ def write_plots(results: dict, rsm: ResponseSurface, data: pd.DataFrame,
             def predict(x, k=k):
                 frame = pd.DataFrame(x, columns=factors)
                 return rsm.predict(frame).reshape(len(x), -1)[:, k]
-            paths += contour_slices(predict, rsm.center_, rsm.half_range_, factors,
-                                    directory / f"{resp}_contour", resp)
+            paths += contour_slices(
+                predict, rsm.center_, rsm.half_range_, factors, directory / f"{resp}_contour",
+                resp, points=data[factors].to_numpy(dtype=float),
+                chosen=None if chosen is None else [float(chosen[f]) for f in factors],
+                target=None if not targets else targets.get(resp))
     return paths

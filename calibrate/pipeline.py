@@ -18,6 +18,7 @@ stage may read its responses from a CSV instead (``data:``).  What a stage passe
 from __future__ import annotations
 
 import io
+import json
 import math
 import sys
 import time
@@ -48,6 +49,10 @@ class StudyOutcome:
     timings: dict = field(default_factory=dict)
     report: tuple = ()
     notes: list = field(default_factory=list)
+    reachability: dict = field(default_factory=dict)    # stage -> Reachability
+    stopped: str | None = None                          # why the study stopped early
+    warnings: list = field(default_factory=list)        # surrogate quality, bounds, ...
+    builds: list = field(default_factory=list)          # distinct builds of the stored runs
 
 
 def _png_file(path) -> bytes:
@@ -85,12 +90,14 @@ def run_study(study, *, workers=None, scheduler=None, client=None, progress: str
     out = StudyOutcome(study=study)
     clock = _Clock(out)
     study.output.mkdir(parents=True, exist_ok=True)
+    mark_report_stale(study.output)
     prog = Progress(progress, None if progress == "json" else stream)
     store = ResultStore(study.output)
     try:
         if fresh:
             for st in store.stages():
                 store.discard_stage(st)
+            store.prune_discarded(keep_last=1)
         ref = study.labtest_ref() if study.runs_dem else None
         if client is not None:
             runner = Runner(client=client, retries=study.runner.retries,
@@ -99,6 +106,8 @@ def run_study(study, *, workers=None, scheduler=None, client=None, progress: str
             runner = Runner.from_study(study, workers=workers, scheduler=scheduler)
         else:
             runner = None
+        if study.runs_dem:
+            _say_if_compiling(study, prog)
         ctx = runner if runner is not None else _NullContext()
         with ctx:
             q = _quiet_fits()
@@ -114,7 +123,58 @@ def run_study(study, *, workers=None, scheduler=None, client=None, progress: str
             out.report = write_study_report(study, out)
         finally:
             q.__exit__(None, None, None)
+    from calibrate.summary import write_summary
+    build = out.builds[0] if len(out.builds) == 1 else (out.builds or None)
+    out.summary = write_summary(study, out, build)
     return out
+
+
+STALE_MARK = "data-stale-report"
+
+
+def mark_report_stale(outdir) -> None:
+    """Mark the report of a previous run as stale while a new one is being made (a banner on
+    top of report.html and report.md); the new report replaces both when it is written."""
+    outdir = Path(outdir)
+    when = time.strftime("%Y-%m-%d %H:%M:%S")
+    h = outdir / "report.html"
+    if h.is_file():
+        text = h.read_text()
+        if STALE_MARK not in text:
+            banner = (f"<div {STALE_MARK}='1' style='background:#fdd;border:2px solid #c00;"
+                      f"padding:.6em;margin:1em 0;font-weight:600'>STALE: a new run of this study "
+                      f"started at {when}; this report is from the previous run and will be "
+                      f"replaced when the new one ends.</div>")
+            text = text.replace("<body>", "<body>" + banner, 1)
+            tmp = h.with_suffix(".html.tmp")
+            tmp.write_text(text)
+            tmp.replace(h)
+    m = outdir / "report.md"
+    if m.is_file():
+        text = m.read_text()
+        if not text.startswith("> **STALE"):
+            m.write_text(f"> **STALE**: a new run of this study started at {when}; this report "
+                         f"is from the previous run.\n\n" + text)
+
+
+COMPILE_NOTE = ("the DEM kernels of this build are not in the cache yet: the first run in each "
+                "worker compiles them first (usually 2-4 minutes on 2 cores, during which the "
+                "runs show no progress); later runs and studies load them in under a second")
+
+
+def _say_if_compiling(study, prog) -> bool:
+    """Say so when the lab test's kernels will be compiled (a cold cache): minutes of silence
+    otherwise."""
+    try:
+        import dem
+
+        rolling = study.labtest_settings().get("rolling_model", "constant_torque")
+        cached = dem.ContactModel(rolling=rolling).compiled()
+    except Exception:       # an unusual lab test or model: nothing to say, nothing broken
+        return False
+    if not cached:
+        prog.message("calibrate: " + COMPILE_NOTE)
+    return not cached
 
 
 def _quiet_fits():
@@ -150,6 +210,7 @@ def _stage_runs(study, stage, design, runner, ref, store, prog, out, replicates=
     res = runner.run(specs, ref, store, master_seed=study.seed, on_failure=study.on_failure,
                      progress=prog)
     out.failures[stage] = res.failures()
+    _check_builds(store, out, prog)
     if res.stopped:
         raise UserError(f"stage {stage} stopped: {res.stop_reason} (on_failure: stop); "
                         f"run the study again to resume")
@@ -159,6 +220,27 @@ def _stage_runs(study, stage, design, runner, ref, store, prog, out, replicates=
                         f"{out.failures[stage][0][1] if out.failures[stage] else 'unknown'}")
     out.tables[stage] = df
     return df
+
+
+def _check_builds(store, out, prog):
+    """Warn once when the study's stored runs were made by different builds (kernel sources,
+    compiler, CPU, threads): their numbers are not comparable to the bit."""
+    from calibrate.store import build_of
+
+    builds = {}
+    for run in store.runs():
+        b = build_of(run.versions or {})
+        builds.setdefault(json.dumps(b, sort_keys=True), []).append(f"{run.stage} {run.row + 1}.{run.replicate + 1}")
+    out.builds = [json.loads(k) for k in builds]
+    if len(builds) > 1 and not getattr(out, "_warned_builds", False):
+        out._warned_builds = True
+        keys = [json.loads(k) for k in builds]
+        differ = sorted({k for b in keys for k in b if len({json.dumps(x.get(k)) for x in keys}) > 1})
+        msg = (f"the stored runs were made by {len(builds)} different builds (they differ in "
+               f"{', '.join(differ)}): the same seed gives other numbers in each, so the fit "
+               f"mixes them; run the study again with --fresh for runs of one build")
+        out.warnings.append(msg)
+        prog.message("calibrate: warning: " + msg)
 
 
 def _target(study, response):
@@ -196,6 +278,9 @@ def _pipeline(study, out, clock, runner, ref, store, prog):
                                  f"the two largest effects ({', '.join(sig)}) go on")
             out.significant = [f for f in fs if f in sig]
             factors = out.significant
+            _, lin = analyze_table(df, fs, responses, model="linear")
+            _reach(study, out, prog, "screening", _predictor(lin, fs), fs, responses,
+                   study.factor_ranges(fs), {}, df)
             steer = S.steepest_ascent.response if S.steepest_ascent is not None else responses[0]
             coefficients = res[steer]["coefficients_coded"]
 
@@ -269,6 +354,15 @@ def _pipeline(study, out, clock, runner, ref, store, prog):
                                      where="response surface: ", seed=study.stage_seed("surrogate") % (2 ** 31))
             out.analysis["response_surface"] = res
             out.surrogates["quadratic"] = rsm
+            for r_ in resp:
+                a = res[r_]
+                out.warnings += [f"quadratic surrogate: {w}" for w in a.get("warnings", [])]
+                if a.get("r2_pred") is not None and a["r2_pred"] < 0:
+                    out.warnings.append(
+                        f"quadratic surrogate: response '{r_}': predicted R^2 = "
+                        f"{a['r2_pred']:.2f} < 0: it predicts a left-out run worse than the "
+                        "mean of the others does (noise larger than the effects, or the "
+                        "wrong model)")
             from calibrate.objectives import fit_surrogate
             out.surrogates["gp"] = fit_surrogate(df, fs, resp, surrogate="gp",
                                                  seed=study.stage_seed("surrogate") % (2 ** 31))
@@ -305,9 +399,21 @@ def _pipeline(study, out, clock, runner, ref, store, prog):
                                         choose=op.compromise, weights=op.weights)
             ch = out.optimisation.chosen
             out.verified_points = [{f: float(ch[f]) for f in fs}]
+            so = out.optimisation.surrogate
+            reach = _reach(study, out, prog, "response_surface", so.predict, fs, resp, box,
+                           fixed, out.tables["response_surface"],
+                           targets={o.response: o.target for o in objs if o.sense == "target"})
+            out.warnings += _point_warnings(study, out, fs)
+            if reach is not None and not reach.all and op.on_unreachable == "stop":
+                out.stopped = ("the targets cannot be reached together inside the bounds by the "
+                               "surrogate (" + reach.summary() + "); verification not run. "
+                               "Widen the parameter ranges, add a parameter that moves the "
+                               "missing response, or change the device; set "
+                               "stages.optimisation.on_unreachable: continue to verify anyway")
+                prog.message("calibrate: stopped before verification: " + out.stopped)
 
     # ---------------------------------------------------------------- verification
-    if S.verification is not None:
+    if S.verification is not None and out.stopped is None:
         with clock("verification"):
             from calibrate.verify import LabMeasurement, compare
             vs = S.verification
@@ -346,8 +452,58 @@ def _pipeline(study, out, clock, runner, ref, store, prog):
                         mu = np.asarray(model.predict(X)).reshape(1, -1)
                         predicted = {r: float(mu[0, j]) for j, r in enumerate(sresp) if r in values}
                 test = "one-sample" if vs.test == "one_sample" else "welch"
-                results.append(compare(values, lab, alpha=vs.alpha, test=test, predicted=predicted))
+                results.append(compare(values, lab, alpha=vs.alpha, test=test, predicted=predicted,
+                                       tolerance_pct=vs.tolerance_pct))
             out.verification = results
+
+
+def _predictor(model, fs):
+    """``predict(X)`` of actual-unit arrays for a model fitted on named columns."""
+    def predict(X):
+        X = np.atleast_2d(np.asarray(X, dtype=float))
+        return np.asarray(model.predict(pd.DataFrame(X, columns=fs)), dtype=float).reshape(len(X), -1)
+    return predict
+
+
+def _reach(study, out, prog, stage, predict, factors, responses, box, fixed, data, targets=None):
+    """Reachability of the study's targets by a stage's model; said at once and kept."""
+    from calibrate.reachability import assess, default_tolerance
+
+    if targets is None:
+        targets = {r: m.mean for r, m in study.measurements.items() if r in responses}
+    targets = {r: t for r, t in targets.items() if r in responses and t is not None}
+    if not targets:
+        return None
+    tol = {r: default_tolerance(t, getattr(study.measurements.get(r), "sd", None))
+           for r, t in targets.items()}
+    free_box = {f: b for f, b in box.items() if f not in fixed}
+    reach = assess(predict, list(factors), free_box, targets, tol, fixed=fixed,
+                   responses=list(responses), data=data, seed=study.stage_seed(stage) % (2 ** 31))
+    out.reachability[stage] = reach
+    prog.message(f"{stage}: reachability: {reach.summary()}")
+    for w in reach.warnings:
+        prog.message(f"{stage}: warning: {w}")
+    return reach
+
+
+def _point_warnings(study, out, fs) -> list[str]:
+    """The chosen point outside the design's ranges or on a bound of the search."""
+    msgs = []
+    df = out.tables.get("response_surface")
+    ch = out.optimisation.chosen
+    for f in fs:
+        x = float(ch[f])
+        lo, hi = float(df[f].min()), float(df[f].max())
+        if x < lo - 1e-12 * max(1.0, abs(lo)) or x > hi + 1e-12 * max(1.0, abs(hi)):
+            msgs.append(f"the chosen {f} = {x:.4g} lies outside the design's range "
+                        f"{lo:.4g}..{hi:.4g}: the surrogate extrapolates there")
+        b = out.optimisation.bounds.get(f)
+        if b is not None:
+            span = b[1] - b[0]
+            if x <= b[0] + 1e-3 * span or x >= b[1] - 1e-3 * span:
+                msgs.append(f"the chosen {f} = {x:.4g} sits on a bound of the search "
+                            f"({b[0]:.4g}..{b[1]:.4g}): the optimum may lie beyond it")
+    return msgs
 
 
 def _ranges_from_path(study, df, sa):
@@ -398,14 +554,15 @@ def write_study_report(study, out: StudyOutcome):
 
     from calibrate.analysis import format_report
     S = study.stages
-    sections = []
+    sections = [_verdict_section(study, out)]
     par = pd.DataFrame([{"name": p.name, "symbol": p.symbol, "maps to": p.maps_to, "unit": p.unit,
                          "low": p.low, "high": p.high, "hold": p.hold} for p in study.parameters])
     meas = pd.DataFrame([{"response": m.response, "mean": m.mean, "sd": m.sd, "n": m.n}
                          for m in study.measurements.values()])
     paras = [study.description or "", f"Study file: {study.path}. Master seed {study.seed}.",
-             f"Lab test: {study.labtest.name or 'none (all stages read data)'}; settings "
-             f"{study.labtest.settings}; fidelity {study.fidelity or 'full'}.",
+             f"Lab test: {study.labtest.name or 'none (all stages read data)'}; settings: "
+             + (", ".join(f"{k} = {v}" for k, v in study.labtest.settings.items()) or "the test's defaults")
+             + "; fidelity: " + ("reduced (below)" if study.fidelity else "full") + ".",
              f"Stages run: {', '.join(S.enabled())}."]
     if study.fidelity:
         paras.append("Reduced fidelity (stated by the study): " + ", ".join(f"{k} = {v}" for k, v in study.fidelity.items())
@@ -450,9 +607,16 @@ def write_study_report(study, out: StudyOutcome):
                 from calibrate.analysis import write_plots as ap
                 fs = out.rsm_factors
                 resp = out.surrogate_responses
-                for p in ap(res, out.surrogates["quadratic"], df, fs, resp, tmp / "rsm"):
+                chosen = out.verified_points[0] if out.verified_points else None
+                targets = {r: m.mean for r, m in study.measurements.items()}
+                for p in ap(res, out.surrogates["quadratic"], df, fs, resp, tmp / "rsm",
+                            chosen=chosen, targets=targets):
                     if "contour" in p.name:
-                        sec.figures.append(Figure(f"rsm_{p.stem}", f"Response surface (quadratic): {p.stem}", _png_file(p)))
+                        r_name = next((r for r in resp if p.stem.startswith(f"{r}_contour")), p.stem)
+                        sec.figures.append(Figure(
+                            f"rsm_{p.stem}", f"Quadratic response surface of {r_name}: the design "
+                            "runs (dots), the chosen point (star) and the lab value (red line)",
+                            _png_file(p)))
                     elif "predicted_vs_observed" in p.name:
                         sec.figures.append(Figure(f"rsm_{p.stem}", f"Quadratic: predicted vs observed ({p.stem.split('_')[0]})", _png_file(p)))
                 sec.figures += _gp_figures(out, df, fs, resp)
@@ -479,6 +643,46 @@ def write_study_report(study, out: StudyOutcome):
     sections.append(Section("Time per stage", tables=[Table("Wall time", t)]))
     save_sections(study.output, f"Calibration report: {study.name}", sections)
     return build_report(study.output)
+
+
+def _verdict_section(study, out) -> Section:
+    """The report's first screen: calibrated or not, the chosen point, a row per response,
+    what decided it and, when it failed, why and what to try next."""
+    from calibrate.summary import chosen_parameters, next_steps, verdict
+    from calibrate.verify import pass_rule
+
+    ok, sentence = verdict(study, out)
+    sec = Section("Verdict", paragraphs=[sentence],
+                  style="pass" if ok else ("fail" if ok is False else "none"))
+    chosen = chosen_parameters(study, out)
+    if chosen:
+        sec.tables.append(Table("Chosen parameters", pd.DataFrame(
+            [{"parameter": n, "value": c["value"], "unit": c["unit"],
+              "sets": c["maps_to"] or ""} for n, c in chosen.items()])))
+    if out.verification:
+        v = out.verification[0]
+        rows = []
+        for name, r in v.table.iterrows():
+            rows.append({"response": name, "DEM mean": r["mean"], "DEM sd": r["sd"],
+                         "n": int(r["n"]), "lab mean": r["lab_mean"], "lab sd": r["lab_sd"],
+                         "lab n": None if pd.isna(r["lab_n"]) else int(r["lab_n"]),
+                         "rel. error %": r["rel_error_pct"], "p": r["p"],
+                         "TOST p": r["tost_p"], "verdict": r["verdict"]})
+        sec.tables.append(Table("Verification: DEM re-runs with new seeds against the lab",
+                                pd.DataFrame(rows)))
+        sec.notes.append("What decides: " + pass_rule(v.tolerance_pct, v.alpha, v.test)
+                              + f". The equivalence test (TOST, margin {v.tolerance_pct:g} %) "
+                              "and the replicates' spread show whether a pass is clear or noisy.")
+    reach = out.reachability.get("response_surface")
+    if reach is not None:
+        sec.notes.append("Reachability (the surrogate over the search bounds): "
+                         + reach.summary() + ".")
+        sec.tables.append(Table("Targets against what the design produced", reach.table()))
+    for w in list(out.warnings) + (list(reach.warnings) if reach is not None else []):
+        sec.notes.append("Warning: " + w)
+    for tip in next_steps(study, out):
+        sec.notes.append("Next: " + tip)
+    return sec
 
 
 def _gp_figures(out, df, fs, resp):

@@ -43,6 +43,8 @@ class Section:
     blocks: list[str] = field(default_factory=list)        # preformatted text (ANOVA, ...)
     tables: list[Table] = field(default_factory=list)
     figures: list[Figure] = field(default_factory=list)
+    style: str = ""        # "pass" / "fail" / "none": a verdict box, drawn before the contents
+    notes: list[str] = field(default_factory=list)        # paragraphs after the tables
 
 
 def figure_png(fig, dpi: int = 110) -> bytes:
@@ -76,7 +78,7 @@ def save_sections(outdir, title: str, sections: list[Section]) -> Path:
     seen = set()
     for s in sections:
         entry = {"title": s.title, "paragraphs": list(s.paragraphs), "blocks": list(s.blocks),
-                 "tables": [], "figures": []}
+                 "tables": [], "figures": [], "style": s.style, "notes": list(s.notes)}
         for t in s.tables:
             fr = t.frame
             entry["tables"].append({"caption": t.caption, "columns": [str(c) for c in fr.columns],
@@ -118,6 +120,12 @@ caption{caption-side:top;text-align:left;font-weight:600;padding:.2em 0}
 figure{display:inline-block;margin:.5em 1em .8em 0;vertical-align:top}
 figure img{max-width:520px;border:1px solid #ddd} figcaption{font-size:.85em;color:#555;max-width:520px}
 pre{background:#f6f6f8;padding:.6em;overflow-x:auto;font-size:.85em}
+.tablewrap{overflow-x:auto;max-width:100%}
+.verdict{border:2px solid #888;border-radius:6px;padding:.4em 1em;margin:1em 0}
+.verdict.pass{border-color:#2a7a2a;background:#eef9ee} .verdict.fail{border-color:#b00;background:#fdeeee}
+.verdict.none{border-color:#a80;background:#fff8e6}
+.verdict h2{margin-top:.3em} .verdict p.lead{font-size:1.15em;font-weight:600}
+.warn{color:#8a4b00}
 """
 
 
@@ -137,28 +145,42 @@ def build_report(outdir) -> tuple[Path, Path]:
          f"{html.escape(doc['title'])}</title><style>{_CSS}</style></head><body>",
          f"<h1>{html.escape(doc['title'])}</h1>"]
     md = [f"# {doc['title']}", ""]
-    toc = [f"<li><a href='#s{k}'>{html.escape(s['title'])}</a></li>" for k, s in enumerate(doc["sections"])]
-    h.append("<ol>" + "".join(toc) + "</ol>")
-    for k, s in enumerate(doc["sections"]):
+    sections = doc["sections"]
+    boxed = [k for k, s in enumerate(sections) if s.get("style")]
+    rest = [k for k in range(len(sections)) if k not in boxed]
+    toc = [f"<li><a href='#s{k}'>{html.escape(sections[k]['title'])}</a></li>" for k in rest]
+    for k in boxed + rest:
+        s = sections[k]
+        if rest and k == rest[0]:       # the contents after the verdict box
+            h.append("<ol>" + "".join(toc) + "</ol>")
+        if s.get("style"):
+            h.append(f"<div class='verdict {html.escape(s['style'])}' id='verdict'>")
         h.append(f"<h2 id='s{k}'>{html.escape(s['title'])}</h2>")
         md += [f"## {s['title']}", ""]
-        for p in s["paragraphs"]:
-            h.append(f"<p>{html.escape(p)}</p>")
-            md += [p, ""]
+        for i, p in enumerate(s["paragraphs"]):
+            cls = " class='lead'" if s.get("style") and i == 0 else (
+                " class='warn'" if p.startswith("Warning:") else "")
+            h.append(f"<p{cls}>{html.escape(p)}</p>")
+            md += [f"**{p}**" if s.get("style") and i == 0 else p, ""]
         for b in s["blocks"]:
             h.append(f"<pre>{html.escape(b)}</pre>")
             md += ["```", b, "```", ""]
         for t in s["tables"]:
             cols = t["columns"]
-            h.append("<table><caption>" + html.escape(t["caption"]) + "</caption><tr>"
-                     + "".join(f"<th>{html.escape(c)}</th>" for c in cols) + "</tr>")
+            h.append("<div class='tablewrap'><table><caption>" + html.escape(t["caption"])
+                     + "</caption><tr>" + "".join(f"<th>{html.escape(c)}</th>" for c in cols)
+                     + "</tr>")
             for row in t["rows"]:
                 h.append("<tr>" + "".join(f"<td>{html.escape(_fmt(v))}</td>" for v in row) + "</tr>")
-            h.append("</table>")
+            h.append("</table></div>")
             md += [f"**{t['caption']}**", "", "| " + " | ".join(cols) + " |",
                    "|" + "---|" * len(cols)]
             md += ["| " + " | ".join(_fmt(v) for v in row) + " |" for row in t["rows"]]
             md.append("")
+        for p in s.get("notes", []):
+            cls = " class='warn'" if p.startswith("Warning:") else ""
+            h.append(f"<p{cls}>{html.escape(p)}</p>")
+            md += [p, ""]
         for f in s["figures"]:
             path = figdir / f"{f['name']}.png"
             if not path.is_file():
@@ -167,11 +189,17 @@ def build_report(outdir) -> tuple[Path, Path]:
             h.append(f"<figure><img alt='{html.escape(f['caption'])}' src='data:image/png;base64,"
                      f"{data}'><figcaption>{html.escape(f['caption'])}</figcaption></figure>")
             md += [f"![{f['caption']}]({REPORT_DIR}/figures/{f['name']}.png)", "", f"*{f['caption']}*", ""]
+        if s.get("style"):
+            h.append("</div>")
     # a browser marks on <body> how many figures it decoded (checked by the tests in
     # headless Chromium; harmless to a reader)
     h.append("<script>window.addEventListener('load',function(){var im=document.images,k=0;"
              "for(var i=0;i<im.length;i++){if(im[i].complete&&im[i].naturalWidth>0)k++;}"
-             "document.body.setAttribute('data-figures-rendered',k+'/'+im.length);});</script>")
+             "document.body.setAttribute('data-figures-rendered',k+'/'+im.length);"
+             "var v=document.getElementById('verdict');if(v){var t=v.getElementsByTagName('table'),"
+             "b=0;for(var j=0;j<t.length;j++){b=Math.max(b,t[j].getBoundingClientRect().bottom);}"
+             "document.body.setAttribute('data-verdict-tables-bottom',Math.round(b));"
+             "document.body.setAttribute('data-viewport-height',window.innerHeight);}});</script>")
     h.append("</body></html>")
     out_h, out_m = outdir / "report.html", outdir / "report.md"
     for path, text in ((out_h, "\n".join(h)), (out_m, "\n".join(md))):

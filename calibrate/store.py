@@ -49,6 +49,7 @@ import numpy as np
 from calibrate.errors import UserError
 
 __all__ = ["ResultStore", "RunOutcome", "StoredRun", "StoreMismatch", "software_versions",
+           "build_of", "BUILD_KEYS",
            "FORMAT"]
 
 FORMAT = 1
@@ -137,10 +138,37 @@ def software_versions() -> dict:
         from calibrate import __version__
         from dem._numba_setup import kernel_source_hash
 
+        import hashlib
+
+        import llvmlite
+        import llvmlite.binding as ll
+
+        try:
+            cpu = ll.get_host_cpu_name()
+            features = hashlib.sha1(ll.get_host_cpu_features().flatten().encode()).hexdigest()[:10]
+        except Exception:     # an llvmlite without the host query: unknown, said as such
+            cpu, features = "unknown", "unknown"
         _VERSIONS = {"seedcal": __version__, "dem_kernels": kernel_source_hash(),
                      "numpy": np.__version__, "numba": numba.__version__,
+                     "llvmlite": llvmlite.__version__, "cpu": cpu, "cpu_features": features,
                      "h5py": h5py.__version__, "python": platform.python_version()}
-    return dict(_VERSIONS)
+    out = dict(_VERSIONS)
+    try:
+        import numba
+
+        out["threads"] = int(numba.get_num_threads())
+    except Exception:
+        pass
+    return out
+
+
+# what a run's numbers depend on: the same values give the same bits for the same seed
+BUILD_KEYS = ("dem_kernels", "numba", "llvmlite", "numpy", "cpu", "cpu_features", "threads")
+
+
+def build_of(versions: dict) -> dict:
+    """The part of a run's recorded versions that its numbers depend on (:data:`BUILD_KEYS`)."""
+    return {k: versions.get(k) for k in BUILD_KEYS}
 
 
 def _fsync_dir(path: Path) -> None:
@@ -373,6 +401,27 @@ class ResultStore:
         os.replace(folder, dest)
         _fsync_dir(folder.parent)
         return dest
+
+    def prune_discarded(self, keep_last: int = 1) -> list[Path]:
+        """Delete all but the ``keep_last`` newest sets of discarded runs (one set: the stages
+        moved aside by one ``--fresh``, grouped by the time stamp and process in their names)."""
+        import shutil
+
+        self._require_writer()
+        root = self.root / "runs" / ".discarded"
+        if not root.is_dir():
+            return []
+        sets: dict[str, list[Path]] = {}
+        for p in root.iterdir():
+            m = re.match(r"^.+-(\d{8}-\d{6}-\d+)$", p.name)
+            sets.setdefault(m.group(1) if m else p.name, []).append(p)
+        order = sorted(sets, key=lambda k: max(p.stat().st_mtime for p in sets[k]))
+        removed = []
+        for k in order[:max(0, len(order) - keep_last)]:
+            for p in sets[k]:
+                shutil.rmtree(p, ignore_errors=True)
+                removed.append(p)
+        return removed
 
     # ---------------------------------------------------------------- writing
     def write(self, spec, outcome: RunOutcome) -> Path:

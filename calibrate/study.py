@@ -101,9 +101,14 @@ The schema, annotated (``calibrate check FILE`` validates a file and prints a su
         bounds: {e_sw: [0.35, 0.55]}   # default: the response-surface ranges; one value
                                        #   holds the factor there ({F: 5.0e6})
         allow_extrapolation: false
+        on_unreachable: stop     # stop (default) | continue: when the surrogate says the
+                                 #   targets cannot be met together inside the bounds
+                                 #   (tolerance: each measurement's sd, else 1 % of it)
       verification:
         replicates: 5            # DEM re-runs at the chosen point (new seeds), >= 2
         alpha: 0.05
+        tolerance_pct: 3         # a response verifies within this % of the lab mean (and
+                                 #   the t-test not rejecting)
         test: welch              # welch (lab mean, sd, n) | one_sample (lab mean)
         points: 1                # the compromise and points - 1 more Pareto points
         params: {e_sw: 0.46}     # optional: verify this point instead of the optimum
@@ -621,6 +626,7 @@ class OptimisationStage:
     weights: dict | None
     bounds: dict | None
     allow_extrapolation: bool = False
+    on_unreachable: str = "stop"
     name: str = "optimisation"
 
 
@@ -636,6 +642,7 @@ class VerificationStage:
     params: dict | None
     responses: tuple[str, ...]
     data: DataSource | None = None
+    tolerance_pct: float = 3.0
     name: str = "verification"
 
 
@@ -847,9 +854,9 @@ _STAGE_KEYS = {
     "surrogate": {"skip": "", "kind": "", "model": "", "responses": ""},
     "optimisation": {"skip": "", "objectives": "", "population": "", "generations": "",
                      "seed": "", "compromise": "", "weights": "", "bounds": "",
-                     "allow_extrapolation": ""},
+                     "allow_extrapolation": "", "on_unreachable": ""},
     "verification": {"skip": "", "replicates": "", "alpha": "", "test": "", "points": "",
-                     "params": "", "responses": "", "data": ""},
+                     "params": "", "responses": "", "data": "", "tolerance_pct": ""},
 }
 PB_SIZES = (12, 20, 24)
 
@@ -1540,8 +1547,10 @@ def _stages(rd, raw, parameters, responses, measurements, replicates, seed, file
                 if "bounds" in s else None
             allow = rd.boolean(f"{path}.allow_extrapolation", s["allow_extrapolation"]) \
                 if "allow_extrapolation" in s else False
+            on_unreach = rd.text(f"{path}.on_unreachable", s.get("on_unreachable", "stop"),
+                                 ("stop", "continue"))
             out["optimisation"] = OptimisationStage(tuple(objs), pop, gen, oseed, compromise,
-                                                    weights, bounds, allow)
+                                                    weights, bounds, allow, on_unreach)
 
     # -------------------------------------------------------------- verification
     if "verification" in st:
@@ -1571,7 +1580,10 @@ def _stages(rd, raw, parameters, responses, measurements, replicates, seed, file
                 raise rd.error(path, "no response has a measurement to verify against",
                                "a measurements entry")
             data = _data_source(rd, f"{path}.data", s.get("data"), base)
-            out["verification"] = VerificationStage(reps, alpha, test, points, params, resp, data)
+            tol = rd.number(f"{path}.tolerance_pct", s.get("tolerance_pct", 3.0), 0.0, 100.0,
+                            True, True)
+            out["verification"] = VerificationStage(reps, alpha, test, points, params, resp, data,
+                                                    tol)
     return Stages(**out)
 
 

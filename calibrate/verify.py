@@ -14,6 +14,15 @@ DEM's runs); :func:`verify` runs a lab test (``dem.labtests.base`` protocol:
 seed and calls it.  Both also compare the replicates with the surrogate's prediction at the
 point, when given (how far to trust the surrogate): one-sample t-test of the replicates
 against the predicted mean.
+
+The pass rule, the same wherever a verification is reported (``calibrate verify``, the
+study's console lines, report and ``summary.json``): a response **verifies** when its
+replicates' mean lies within ``tolerance_pct`` (default 3 %) of the lab mean **and** the
+t-test does not reject at ``alpha``.  A t-test alone passes noisy replicates far from the lab
+(three runs scattering by 5 deg do not reject an 18 % error), so beside it stand the
+equivalence test (two one-sided tests, TOST, of ``|mean - lab| < tolerance``, with the
+t-test's standard error and degrees of freedom: p < alpha shows equivalence) and the
+replicates' coefficient of variation: a pass the TOST cannot confirm is marked as noisy.
 """
 from __future__ import annotations
 
@@ -27,6 +36,7 @@ from scipy import stats
 from calibrate.errors import UserError
 
 TESTS = ("welch", "one-sample")
+DEFAULT_TOLERANCE_PCT = 3.0   # a response verifies only within this relative error of the lab
 
 
 @dataclass(frozen=True)
@@ -72,17 +82,36 @@ class VerificationResult:
     params: dict[str, float] = field(default_factory=dict)
     seeds: list[int] = field(default_factory=list)
 
+    tolerance_pct: float = DEFAULT_TOLERANCE_PCT
+
     @property
     def passed(self) -> bool:
-        """Every response shows no significant difference from the lab at ``alpha``."""
+        """Every response verifies: within the tolerance and not rejected by the t-test."""
         return bool(self.table["passed"].all())
+
+    def rows(self) -> list[dict]:
+        """One dict per response in the layout of ``summary.json``'s verification rows."""
+        out = []
+        for name, r in self.table.iterrows():
+            out.append({"response": str(name), "dem_mean": _clean(r["mean"]),
+                        "dem_sd": _clean(r["sd"]), "n": int(r["n"]),
+                        "lab_mean": _clean(r["lab_mean"]), "lab_sd": _clean(r["lab_sd"]),
+                        "lab_n": None if pd.isna(r["lab_n"]) else int(r["lab_n"]),
+                        "p": _clean(r["p"]), "relative_error_pct": _clean(r["rel_error_pct"]),
+                        "tolerance_pct": _clean(r["tolerance_pct"]),
+                        "tost_p": _clean(r["tost_p"]), "equivalent": bool(r["equivalent"]),
+                        "cv_pct": _clean(r["cv_pct"]), "pass": bool(r["passed"]),
+                        "verdict": str(r["verdict"])})
+        return out
 
     def to_json(self) -> dict:
         rows = {}
         for name, row in self.table.iterrows():
             rows[name] = {k: _clean(v) for k, v in row.items()}
             rows[name]["values"] = [float(x) for x in self.values[name]]
-        out = {"test": self.test, "alpha": self.alpha, "passed": self.passed, "responses": rows}
+        out = {"test": self.test, "alpha": self.alpha, "tolerance_pct": self.tolerance_pct,
+               "rule": pass_rule(self.tolerance_pct, self.alpha, self.test),
+               "passed": self.passed, "responses": rows}
         if self.params:
             out["params"] = dict(self.params)
         if self.seeds:
@@ -100,14 +129,43 @@ def _clean(v):
     return v
 
 
+def pass_rule(tolerance_pct: float, alpha: float, test: str) -> str:
+    """The pass rule in words."""
+    name = "Welch's t-test" if test == "welch" else "the one-sample t-test"
+    return (f"a response verifies when its DEM mean is within {tolerance_pct:g} % of the lab "
+            f"mean and {name} does not reject (p > {alpha:g})")
+
+
+def _tost(diff: float, se: float, dof: float, margin: float) -> float:
+    """p of the two one-sided tests of |true difference| < margin (the larger one-sided p)."""
+    if not (se > 0 and math.isfinite(dof) and dof > 0):
+        return 0.0 if abs(diff) < margin else 1.0
+    p_low = float(stats.t.sf((diff + margin) / se, dof))     # H0: diff <= -margin
+    p_high = float(stats.t.cdf((diff - margin) / se, dof))   # H0: diff >= +margin
+    return max(p_low, p_high)
+
+
+def _verdict(within: bool, not_rejected: bool, equivalent: bool) -> str:
+    if within and not_rejected:
+        return "verified" if equivalent else "verified, noisy (equivalence not shown)"
+    if not within and not_rejected:
+        return "outside tolerance (t-test does not reject: replicates too spread)"
+    if within:
+        return "significantly different (inside tolerance)"
+    return "significantly different, outside tolerance"
+
+
 def compare(values_by_response: dict, lab_measurements: dict, alpha: float = 0.05,
-            test: str = "welch", predicted: dict | None = None) -> VerificationResult:
+            test: str = "welch", predicted: dict | None = None,
+            tolerance_pct: float = DEFAULT_TOLERANCE_PCT) -> VerificationResult:
     """t-test of replicate values against lab measurements, one row per response.
 
     values_by_response : response -> replicate values (response units), 2 or more each.
     lab_measurements : response -> :class:`LabMeasurement`, number or (mean, sd, n).
-    alpha : significance level; a response passes when p > alpha.
+    alpha : significance level of the t-test and of the equivalence test.
     test : "welch" (needs lab sd and n >= 2) or "one-sample".
+    tolerance_pct : a response verifies only within this relative error (%) of the lab mean
+        (and with the t-test not rejecting); also the equivalence test's margin.
     predicted : response -> surrogate prediction at the point, a number or (mean, sd).
     """
     if test not in TESTS:
@@ -116,6 +174,8 @@ def compare(values_by_response: dict, lab_measurements: dict, alpha: float = 0.0
         raise UserError(f"alpha {alpha!r}: give a number between 0 and 1")
     if not lab_measurements:
         raise UserError("no lab measurement to compare with")
+    if not (math.isfinite(tolerance_pct) and tolerance_pct > 0):
+        raise UserError(f"tolerance {tolerance_pct!r} %: give a number > 0")
     rows, values = {}, {}
     for name, lab in lab_measurements.items():
         if name not in values_by_response:
@@ -145,16 +205,26 @@ def compare(values_by_response: dict, lab_measurements: dict, alpha: float = 0.0
             va, vb = sd ** 2 / len(x), lab.sd ** 2 / lab.n
             den = va ** 2 / (len(x) - 1) + vb ** 2 / (lab.n - 1)
             dof = (va + vb) ** 2 / den if den > 0 else float("nan")
+            se = math.sqrt(va + vb)
         else:
             r = stats.ttest_1samp(x, lab.mean)
             dof = len(x) - 1
+            se = sd / math.sqrt(len(x))
         t, p = float(r.statistic), float(r.pvalue)
-        row = {"n": len(x), "mean": mean, "sd": sd, "lab_mean": lab.mean,
+        rel = abs(mean - lab.mean) / abs(lab.mean) * 100.0
+        not_rejected = bool(p > alpha)   # p NaN (no spread anywhere) does not pass
+        within = bool(rel <= tolerance_pct)
+        tost_p = _tost(mean - lab.mean, se, float(dof), tolerance_pct / 100.0 * abs(lab.mean))
+        equivalent = bool(tost_p < alpha)
+        row = {"n": len(x), "mean": mean, "sd": sd,
+               "cv_pct": sd / abs(mean) * 100.0 if mean else np.nan, "lab_mean": lab.mean,
                "lab_sd": np.nan if lab.sd is None else float(lab.sd),
                "lab_n": np.nan if lab.n is None else int(lab.n),
-               "rel_error_pct": abs(mean - lab.mean) / abs(lab.mean) * 100.0,
-               "test": test, "t": t, "df": float(dof), "p": p, "alpha": alpha,
-               "passed": bool(p > alpha)}  # p NaN (no spread anywhere) does not pass
+               "rel_error_pct": rel, "test": test, "t": t, "df": float(dof), "p": p,
+               "alpha": alpha, "not_rejected": not_rejected, "tolerance_pct": tolerance_pct,
+               "within_tolerance": within, "tost_p": tost_p, "equivalent": equivalent,
+               "passed": within and not_rejected,
+               "verdict": _verdict(within, not_rejected, equivalent)}
         if predicted is not None and name in predicted:
             pv = predicted[name]
             pm, psd = (float(pv), np.nan) if np.ndim(pv) == 0 else (float(pv[0]), float(pv[1]))
@@ -167,7 +237,8 @@ def compare(values_by_response: dict, lab_measurements: dict, alpha: float = 0.0
         values[name] = x
     table = pd.DataFrame.from_dict(rows, orient="index")
     table.index.name = "response"
-    return VerificationResult(table=table, values=values, alpha=alpha, test=test)
+    return VerificationResult(table=table, values=values, alpha=alpha, test=test,
+                              tolerance_pct=tolerance_pct)
 
 
 def replicate_seeds(seed: int, n: int) -> list[int]:
@@ -181,7 +252,7 @@ def replicate_seeds(seed: int, n: int) -> list[int]:
 
 def verify(labtest, params: dict, lab: dict, replicates: int = 5, seed: int = 0,
            alpha: float = 0.05, test: str = "welch", predicted: dict | None = None,
-           run=None) -> VerificationResult:
+           run=None, tolerance_pct: float = DEFAULT_TOLERANCE_PCT) -> VerificationResult:
     """Run ``labtest`` at ``params`` with ``replicates`` new seeds and :func:`compare`.
 
     labtest : object with ``run(params, seed) -> LabResult`` (dem/labtests/base.py).
@@ -208,7 +279,8 @@ def verify(labtest, params: dict, lab: dict, replicates: int = 5, seed: int = 0,
                                 f"{', '.join(res.responses) or 'none'}")
             got.append(float(res.responses[name]))
         values[name] = np.array(got)
-    out = compare(values, lab, alpha=alpha, test=test, predicted=predicted)
+    out = compare(values, lab, alpha=alpha, test=test, predicted=predicted,
+                  tolerance_pct=tolerance_pct)
     out.params = {k: float(v) for k, v in params.items()}
     out.seeds = seeds
     return out
@@ -219,17 +291,19 @@ def format_table(result: VerificationResult) -> str:
     from calibrate.analysis import _aligned, _num, _pval
 
     t = result.table
-    header = ["Response", "n", "mean", "sd", "lab mean", "lab sd", "lab n", "rel. error %",
-              "t", "p", f"p > {result.alpha:g}"]
+    header = ["Response", "n", "mean", "sd", "cv %", "lab mean", "lab sd", "lab n",
+              "rel. error %", "t", "p", "TOST p", "verdict"]
     rows = []
     for name, r in t.iterrows():
         rows.append([str(name), str(int(r["n"])), _num(r["mean"]), _num(r["sd"]),
-                     _num(r["lab_mean"]), _num(r["lab_sd"]),
+                     f"{r['cv_pct']:.1f}", _num(r["lab_mean"]), _num(r["lab_sd"]),
                      "" if pd.isna(r["lab_n"]) else str(int(r["lab_n"])),
                      f"{r['rel_error_pct']:.2f}", _num(r["t"]), _pval(r["p"]),
-                     "pass" if r["passed"] else "FAIL"])
+                     _pval(r["tost_p"]), str(r["verdict"])])
     lines = [f"{'Welch' if result.test == 'welch' else 'One-sample'} t-test of the "
-             f"replicates against the lab, alpha = {result.alpha:g}"]
+             f"replicates against the lab, alpha = {result.alpha:g}; TOST: equivalence "
+             f"within {result.tolerance_pct:g} %",
+             "rule: " + pass_rule(result.tolerance_pct, result.alpha, result.test)]
     lines += _aligned(header, rows)
     if "predicted" in t.columns:
         lines.append("")
@@ -248,6 +322,9 @@ def format_table(result: VerificationResult) -> str:
         lines.append("point: " + ", ".join(f"{k} = {v:g}" for k, v in result.params.items()))
     if result.seeds:
         lines.append("seeds: " + ", ".join(str(s) for s in result.seeds))
-    lines.append("verdict: " + ("no significant difference from the lab" if result.passed
-                                else "significantly different from the lab"))
+    lines.append("verdict: " + ("verified: every response within tolerance and not "
+                                "significantly different from the lab" if result.passed
+                                else "NOT verified: " + ", ".join(
+                                    f"{n} {r['verdict']}" for n, r in t.iterrows()
+                                    if not r["passed"])))
     return "\n".join(lines)

@@ -60,11 +60,8 @@ class ContactModel:
     def __str__(self) -> str:
         return f"normal={self.normal} tangential={self.tangential} rolling={self.rolling}"
 
-    def kernels(self):
-        """The compiled step kernels (a module) for this combination."""
-        key = (self.normal, self.tangential, self.rolling)
-        if key in _LOADED:
-            return _LOADED[key]
+    def _source(self) -> tuple[str, str]:
+        """(module name, source) of this combination's generated kernel module."""
         src = _TEMPLATE.read_text()
 
         def slot_import(m):
@@ -76,7 +73,24 @@ class ContactModel:
         if count != 3:
             raise RuntimeError(f"{_TEMPLATE} must hold exactly three '# slot:' import lines")
         digest = hashlib.sha1(new_src.encode()).hexdigest()[:10]
-        name = f"seedcal_step_{self.normal}_{self.tangential}_{self.rolling}_{digest}"
+        return f"seedcal_step_{self.normal}_{self.tangential}_{self.rolling}_{digest}", new_src
+
+    def compiled(self) -> bool:
+        """Whether Numba's on-disk cache holds this combination's step kernel (a process
+        that runs it then loads it in a fraction of a second instead of compiling for
+        minutes)."""
+        import numba
+
+        name, _ = self._source()
+        root = Path(numba.config.CACHE_DIR)
+        return root.is_dir() and any(root.rglob(f"{name}.advance-*.nbi"))
+
+    def kernels(self):
+        """The compiled step kernels (a module) for this combination."""
+        key = (self.normal, self.tangential, self.rolling)
+        if key in _LOADED:
+            return _LOADED[key]
+        name, new_src = self._source()
         folder = kernel_cache_dir()
         folder.mkdir(parents=True, exist_ok=True)
         path = folder / f"{name}.py"

@@ -4,7 +4,8 @@
 # seed-seed static friction X7 and rolling friction X8 against the repose angle in the box and
 # the accumulation angle on the disk, both at once: a rotatable central composite (11 DEM
 # runs), a full quadratic with ANOVA and a Gaussian process, NSGA-II on the two relative
-# errors, 3 verification runs at the compromise, t-tests, report.
+# errors, 3 verification runs at the compromise, t-tests, report.  Its result: NOT calibrated
+# (the device cannot reach the lab's accumulation angle; said before verification).
 #
 # REDUCED FIDELITY (stated here and in the report): 2-sphere seeds instead of 5; a box 100 mm
 # long and 20 mm wide filled to 80 mm (929 seeds instead of 5,272); a disk of 50 mm
@@ -73,6 +74,12 @@ stages:
     compromise: minimax
     bounds: {X7: [0.1, 0.3], X8: [0.01, 0.09]}
     allow_extrapolation: true
+    # This small device cannot give the lab's pair of angles in this box (its accumulation
+    # angle stays 10-22 deg, below the lab's 29.05): the reachability report says so after the
+    # response surface.  The quickstart goes on to verify anyway, to show the whole workflow
+    # and a verification that confirms the finding; a study of your own should keep the
+    # default, stop.
+    on_unreachable: continue
   verification:
     replicates: 3
     alpha: 0.05

@@ -52,28 +52,52 @@ def predicted_vs_observed(observed, predicted, path: Path, title: str) -> Path:
 
 
 def contour_slices(predict, center, half_range, names: list[str], prefix: Path,
-                   title: str, n: int = 41) -> list[Path]:
-    """One contour plot per factor pair over the coded -1..+1 box, the other factors held at
-    their centres; ``predict`` maps an (m, k) array of actual-unit factors to responses."""
+                   title: str, n: int = 41, points=None, chosen=None,
+                   target: float | None = None) -> list[Path]:
+    """One contour plot per factor pair, the other factors held at their centres (or at the
+    ``chosen`` point); ``predict`` maps an (m, k) array of actual-unit factors to responses.
+
+    The plotted box covers the coded -1..+1 box and every design point given (``points``:
+    (m, k) actual units, drawn as dots; a rotatable CCD's axial points lie beyond +/-1).
+    ``chosen`` (k,) is drawn as a star; ``target`` as a red contour line of that value.
+    """
     center, half = np.asarray(center, float), np.asarray(half_range, float)
+    pts = None if points is None else np.atleast_2d(np.asarray(points, float))
+    reach = np.ones(len(names))
+    if pts is not None and len(pts):
+        reach = np.maximum(reach, np.abs((pts - center) / half).max(axis=0))
+    base = center if chosen is None else np.asarray(chosen, float)
     paths = []
     for i, j in combinations(range(len(names)), 2):
-        gi = center[i] + half[i] * np.linspace(-1, 1, n)
-        gj = center[j] + half[j] * np.linspace(-1, 1, n)
+        gi = center[i] + half[i] * reach[i] * np.linspace(-1, 1, n)
+        gj = center[j] + half[j] * reach[j] * np.linspace(-1, 1, n)
         xi, xj = np.meshgrid(gi, gj)
-        x = np.tile(center, (xi.size, 1))
+        x = np.tile(base, (xi.size, 1))
         x[:, i], x[:, j] = xi.ravel(), xj.ravel()
         z = np.asarray(predict(x)).reshape(xi.shape)
-        fig, ax = plt.subplots(figsize=(5.5, 4.5))
+        fig, ax = plt.subplots(figsize=(6.0, 4.8))
         cs = ax.contourf(xi, xj, z, levels=15, cmap="viridis")
         ax.contour(xi, xj, z, levels=15, colors="k", linewidths=0.4)
-        fig.colorbar(cs, ax=ax)
+        fig.colorbar(cs, ax=ax, label=f"predicted {title}")
+        if target is not None and z.min() <= target <= z.max():
+            ax.contour(xi, xj, z, levels=[target], colors="red", linewidths=1.5)
+            ax.plot([], [], "r-", label=f"target {target:g}")
+        if pts is not None and len(pts):
+            ax.scatter(pts[:, i], pts[:, j], s=22, c="white", edgecolors="k", zorder=3,
+                       label="design runs")
+        if chosen is not None:
+            ax.scatter([base[i]], [base[j]], marker="*", s=220, c="red", edgecolors="k",
+                       zorder=4, label="chosen point")
+        if pts is not None or chosen is not None or target is not None:
+            ax.legend(loc="upper left", fontsize=8, framealpha=0.85)
         ax.set_xlabel(names[i])
         ax.set_ylabel(names[j])
-        ax.set_title(f"{title}: {names[i]} x {names[j]}")
+        others = [f"{names[m]} = {base[m]:.4g}" for m in range(len(names)) if m not in (i, j)]
+        ax.set_title(f"{title} over {names[i]} and {names[j]}"
+                     + (f" ({', '.join(others)})" if others else ""), fontsize=10)
         fig.tight_layout()
         path = Path(f"{prefix}_{names[i]}_{names[j]}.png")
-        fig.savefig(path, dpi=120)
+        fig.savefig(path, dpi=120, bbox_inches="tight")
         plt.close(fig)
         paths.append(path)
     return paths

@@ -59,9 +59,12 @@ def register(subparsers) -> None:
                         "(closest after normalisation), knee, weights (with --weights)")
     p.add_argument("--weights", metavar="NAME=W,NAME=W",
                    help="weights of the objectives for --choose weights (pymoo pseudo-weights)")
-    p.add_argument("--tolerance", type=float, metavar="VALUE",
-                   help="one objective: keep every point within VALUE (response units) of the "
-                        "target or optimum; default 0.01 %% of the target")
+    p.add_argument("--tolerance", action="append", default=[], metavar="NAME=T",
+                   help="tolerance of a target, response units (repeat per target): the "
+                        "reachability report says whether the surrogate meets each target "
+                        "within it somewhere in the bounds (default 1 %% of the target).  A "
+                        "plain VALUE with one objective: also keep every point within VALUE of "
+                        "the target or optimum (default 0.01 %% of the target)")
     p.add_argument("--json", action="store_true", help="print one JSON object and nothing else")
     p.add_argument("--plots", metavar="DIR", help="write PNG figures into DIR")
     p.set_defaults(func=run)
@@ -210,13 +213,40 @@ def parse_problem(args, data, factors, responses):
     if choose == "knee" and len(objectives) == 1:
         raise UserError("--choose knee: needs two or more objectives; with one objective "
                         "minimax, utopia and weights pick its best point")
-    if args.tolerance is not None:
-        if len(objectives) > 1:
-            raise UserError("--tolerance goes with one objective (the set that meets it); "
-                            "with several the result is the Pareto set")
-        if not (math.isfinite(args.tolerance) and args.tolerance > 0):
-            raise UserError(f"--tolerance {args.tolerance:g}: give a number > 0 (response units)")
-    return objectives, constraints, bounds, fixed, weights, choose, ranges
+    set_tolerance, reach_tol = _tolerances(args.tolerance, objectives)
+    return (objectives, constraints, bounds, fixed, weights, choose, ranges, set_tolerance,
+            reach_tol)
+
+
+def _tolerances(items: list[str], objectives) -> tuple[float | None, dict[str, float]]:
+    """``--tolerance``: a plain VALUE (one objective: the set's width, and the target's
+    reachability tolerance) and NAME=T per target (reachability)."""
+    targets = {o.response: o for o in objectives if o.sense == "target"}
+    set_tol, reach = None, {}
+    for item in items:
+        name, sep, value = item.partition("=")
+        if not sep:
+            v = _number(item, "--tolerance", item)
+            if len(objectives) > 1:
+                raise UserError(f"--tolerance {item}: a plain VALUE goes with one objective (the "
+                                "set that meets it); with several give NAME=T per target")
+            if set_tol is not None:
+                raise UserError(f"--tolerance {item}: a plain VALUE is given twice")
+            if not v > 0:
+                raise UserError(f"--tolerance {item}: give a number > 0 (response units)")
+            set_tol = v
+            if objectives[0].sense == "target":
+                reach.setdefault(objectives[0].response, v)
+            continue
+        name = name.strip()
+        if name not in targets:
+            raise UserError(f"--tolerance {item}: '{name}' is not a --target "
+                            f"({', '.join(targets) or 'none given'})")
+        v = _number(value.strip(), "--tolerance", item)
+        if not v > 0:
+            raise UserError(f"--tolerance {item}: give a number > 0 (response units)")
+        reach[name] = v
+    return set_tol, reach
 
 
 def run(args) -> int:
@@ -230,14 +260,16 @@ def run(args) -> int:
     if args.gen < 1:
         raise UserError(f"--gen {args.gen}: give 1 or more")
     data = read_runs(args.data, factors, responses)
-    (objectives, constraints, bounds, fixed, weights, choose,
-     ranges) = parse_problem(args, data, factors, responses)
+    (objectives, constraints, bounds, fixed, weights, choose, ranges, set_tol,
+     reach_tol) = parse_problem(args, data, factors, responses)
     model = fit_surrogate(data, factors, responses, args.surrogate, args.model, args.seed,
                           where=f"file {args.data}: ")
     result = optimize(model, factors, responses, objectives, bounds, fixed, constraints,
                       pop=args.pop, gen=args.gen, seed=args.seed, choose=choose,
-                      weights=weights, tolerance=args.tolerance)
-    warnings = list(result.warnings)
+                      weights=weights, tolerance=set_tol)
+    reach = _reachability(model, factors, responses, objectives, bounds, fixed, reach_tol,
+                          data, args.seed)
+    warnings = list(result.warnings) + (list(reach.warnings) if reach is not None else [])
     for f in factors:
         lo_d, hi_d = ranges[f]
         lo, hi = bounds.get(f, (fixed.get(f),) * 2)
@@ -248,12 +280,50 @@ def run(args) -> int:
     for w in warnings:
         print(f"calibrate optimize: warning: {w}", file=sys.stderr)
     if args.json:
-        print(json.dumps(result.to_json(), indent=1, allow_nan=False))
+        j = result.to_json()
+        if reach is not None:
+            j["reachable"] = reach.flags
+            j["reachability"] = reach.to_json()
+        j["warnings"] = warnings
+        print(json.dumps(j, indent=1, allow_nan=False))
         return 0
     print(format_result(result, args.surrogate))
+    if reach is not None:
+        print(format_reachability(reach))
     for path in plots:
         print(f"figure: {path}")
     return 0
+
+
+def _reachability(model, factors, responses, objectives, bounds, fixed, tolerances, data,
+                  seed):
+    """The reachability report of the target objectives (None when there is none)."""
+    from calibrate.objectives import SurrogateObjectives
+    from calibrate.reachability import assess, default_tolerance
+
+    targets = {o.response: o.target for o in objectives if o.sense == "target"}
+    if not targets:
+        return None
+    so = SurrogateObjectives(model, factors, responses, objectives)
+    tol = {r: tolerances.get(r, default_tolerance(t)) for r, t in targets.items()}
+    return assess(so.predict, factors, bounds, targets, tol, fixed=fixed, responses=responses,
+                  data=data, seed=seed)
+
+
+def format_reachability(reach) -> str:
+    """The reachability report as text: a sentence, one row per target."""
+    t = reach.table()
+    header = ["target of", "value", "tolerance", "runs min", "runs max", "surrogate min",
+              "surrogate max", "closest", "reachable"]
+    rows = [[str(r["response"]), _num(r["target"]), _num(r["tolerance"]), _num(r["design min"]),
+             _num(r["design max"]), _num(r["surrogate min"]), _num(r["surrogate max"]),
+             _num(r["closest prediction"]), r["reachable"]] for _, r in t.iterrows()]
+    lines = ["", "reachability: " + reach.summary()]
+    lines += _aligned(header, rows)
+    if len(reach.targets) > 1:
+        lines.append("all targets at one point: " + ("yes" if reach.all else "NO") + " ("
+                     + ", ".join(f"{f} = {_num(v)}" for f, v in reach.joint_point.items()) + ")")
+    return "\n".join(lines)
 
 
 def format_result(result, surrogate: str = "quadratic") -> str:

@@ -21,18 +21,31 @@ def register(subparsers) -> None:
     p.add_argument("--progress", choices=("bar", "quiet", "json"), default="bar",
                    help="live bar on stderr (default), quiet, or JSON lines on stdout")
     p.add_argument("--fresh", action="store_true",
-                   help="move the stored runs aside and start the study again")
+                   help="move the stored runs aside and start the study again (the runs "
+                        "discarded by the --fresh before are deleted)")
+    p.add_argument("--out", metavar="DIR",
+                   help="write the results store, report and summary to DIR instead of the "
+                        "study's output folder")
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
+    import dataclasses
+    from pathlib import Path
+
     from calibrate.errors import UserError
     from calibrate.pipeline import format_timings, run_study
     from calibrate.study import load_study
+    from calibrate.summary import verdict
 
     if args.workers is not None and args.workers < 1:
         raise UserError(f"--workers {args.workers}: must be >= 1")
     study = load_study(args.study)
+    if args.out:
+        out_dir = Path(args.out)
+        if out_dir.exists() and not out_dir.is_dir():
+            raise UserError(f"--out {args.out}: exists and is not a folder")
+        study = dataclasses.replace(study, output=out_dir)
     out = run_study(study, workers=args.workers, scheduler=args.scheduler,
                     progress=args.progress, fresh=args.fresh)
     stream = sys.stderr if args.progress == "json" else sys.stdout
@@ -43,11 +56,18 @@ def run(args) -> int:
     for v in out.verification or []:
         for resp, row in v.table.iterrows():
             print(f"verification {resp}: DEM {row['mean']:.4g} +/- {row['sd']:.3g} (n {int(row['n'])}) "
-                  f"vs lab {row['lab_mean']:.4g}; p = {row['p']:.3g} -> "
-                  f"{'no significant difference' if row['passed'] else 'DIFFERENT'}", file=stream)
+                  f"vs lab {row['lab_mean']:.4g}; {row['rel_error_pct']:.2f} % off "
+                  f"(tolerance {row['tolerance_pct']:g} %), p = {row['p']:.3g}, TOST p = "
+                  f"{row['tost_p']:.3g} -> {row['verdict']}", file=stream)
+    reach = out.reachability.get("response_surface")
+    for w in list(out.warnings) + (list(reach.warnings) if reach is not None else []):
+        print(f"warning: {w}", file=stream)
     failed = sum(len(f) for f in out.failures.values())
     if failed:
         print(f"{failed} run(s) failed and were left out (listed in the report)", file=stream)
+    ok, sentence = verdict(study, out)
+    print(sentence, file=stream)
     print(f"report: {out.report[0]}", file=stream)
+    print(f"summary: {out.summary[0]}; calibrated parameters: {out.summary[1]}", file=stream)
     print(format_timings(out), file=stream)
     return 0

@@ -15,8 +15,11 @@ def register(subparsers) -> None:
                     "measurement by t-test: Welch's test against the lab mean, sd and number "
                     "of repeats, or a one-sample test against the lab mean.  The replicates "
                     "come from a CSV (one row per run, e.g. another DEM code's) or are run "
-                    "here with a virtual lab test (--labtest) and new seeds.  Exit status 0 "
-                    "when no response differs significantly, 1 when one does.")
+                    "here with a virtual lab test (--labtest) and new seeds.  A response "
+                    "verifies when its mean is within --tolerance (default 3 %%) of the lab "
+                    "mean and the t-test does not reject; the equivalence test (TOST) and the "
+                    "replicates' spread stand beside it.  Exit status 0 when every response "
+                    "verifies, 1 when one does not.")
     src = p.add_mutually_exclusive_group(required=True)
     src.add_argument("--replicates", metavar="FILE.csv",
                      help="replicate results, one row per run, a column per response")
@@ -30,7 +33,10 @@ def register(subparsers) -> None:
                    help="welch (default): against lab mean, sd and n; one-sample: against "
                         "the lab mean")
     p.add_argument("--alpha", type=float, default=0.05,
-                   help="significance level (default 0.05): p > alpha passes")
+                   help="significance level (default 0.05): p > alpha passes the t-test")
+    p.add_argument("--tolerance", type=float, default=3.0, metavar="PCT",
+                   help="relative error (%%) within which a response verifies, and the "
+                        "equivalence test's margin (default 3)")
     p.add_argument("--predicted", action="append", default=[], metavar="NAME=VALUE[,SD]",
                    help="the surrogate's prediction at the point, to compare the replicates "
                         "with it as well")
@@ -118,6 +124,9 @@ def run(args) -> int:
 
     if not (0 < args.alpha < 1):
         raise UserError(f"--alpha {args.alpha:g}: give a number between 0 and 1")
+    if not (math.isfinite(args.tolerance) and 0 < args.tolerance < 100):
+        raise UserError(f"--tolerance {args.tolerance:g}: give a relative error in % between "
+                        "0 and 100")
     lab = parse_lab(args.lab, args.test)
     responses = args.response or list(lab)
     missing = [r for r in responses if r not in lab]
@@ -138,7 +147,7 @@ def run(args) -> int:
         data = read_runs(args.replicates, [], responses)
         values = {r: data[r].to_numpy() for r in responses}
         result = compare(values, lab, alpha=args.alpha, test=args.test,
-                         predicted=predicted or None)
+                         predicted=predicted or None, tolerance_pct=args.tolerance)
     else:
         if args.n < 2:
             raise UserError(f"--n {args.n}: a t-test needs 2 or more replicates")
@@ -173,7 +182,8 @@ def run(args) -> int:
 
         try:
             result = verify(labtest, params, lab, replicates=args.n, seed=args.seed,
-                            alpha=args.alpha, test=args.test, predicted=predicted or None)
+                            alpha=args.alpha, test=args.test, predicted=predicted or None,
+                            tolerance_pct=args.tolerance)
         except DemInputError as exc:
             raise UserError(f"--labtest {args.labtest}: {exc}") from None
     if args.json:

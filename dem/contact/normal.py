@@ -20,7 +20,7 @@ import math
 from numba import njit
 
 
-@njit(cache=True, error_model="numpy", inline="always", fastmath=True)
+@njit(cache=True, error_model="numpy", inline="always")
 def hertz(delta, vn, r_eff, m_eff, e_eff, damp):
     """Hertz normal force with restitution-based viscous damping.
 

@@ -23,14 +23,14 @@ import math
 from numba import njit
 
 
-@njit(cache=True, error_model="numpy", inline="always", fastmath=True)
+@njit(cache=True, error_model="numpy", inline="always")
 def no_rolling(hroll, k, nx, ny, nz, wix, wiy, wiz, wjx, wjy, wjz, ai, aj, r_eff,
                mu_r, eta_r, i_roll, fn_el, k_n, dt):
     """No rolling resistance."""
     return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
 
 
-@njit(cache=True, error_model="numpy", inline="always", fastmath=True)
+@njit(cache=True, error_model="numpy", inline="always")
 def constant_torque(hroll, k, nx, ny, nz, wix, wiy, wiz, wjx, wjy, wjz, ai, aj, r_eff,
                     mu_r, eta_r, i_roll, fn_el, k_n, dt):
     """Type A, constant directional torque on each body (SPEC; the commercial package's form).
@@ -51,7 +51,7 @@ def constant_torque(hroll, k, nx, ny, nz, wix, wiy, wiz, wjx, wjy, wjz, ai, aj, 
     return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, f * ai, f * aj
 
 
-@njit(cache=True, error_model="numpy", inline="always", fastmath=True)
+@njit(cache=True, error_model="numpy", inline="always")
 def cdt(hroll, k, nx, ny, nz, wix, wiy, wiz, wjx, wjy, wjz, ai, aj, r_eff,
         mu_r, eta_r, i_roll, fn_el, k_n, dt):
     """Constant directional torque on the relative rotation (LIGGGHTS ``rolling_friction cdt``).
@@ -75,7 +75,7 @@ def cdt(hroll, k, nx, ny, nz, wix, wiy, wiz, wjx, wjy, wjz, ai, aj, r_eff,
     return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
 
 
-@njit(cache=True, error_model="numpy", inline="always", fastmath=True)
+@njit(cache=True, error_model="numpy", inline="always")
 def epsd(hroll, k, nx, ny, nz, wix, wiy, wiz, wjx, wjy, wjz, ai, aj, r_eff,
          mu_r, eta_r, i_roll, fn_el, k_n, dt):
     """Type C, elastic-plastic spring-dashpot (Ai, Chen, Rotter, Ooi 2011, Powder Technol.

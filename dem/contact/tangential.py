@@ -22,7 +22,7 @@ import math
 from numba import njit
 
 
-@njit(cache=True, error_model="numpy", inline="always", fastmath=True)
+@njit(cache=True, error_model="numpy", inline="always")
 def history(hist, k, nx, ny, nz, vtx, vty, vtz, delta, r_eff, m_eff, g_eff, damp, mu, fn, dt):
     """Mindlin no-slip tangential spring with history, viscous damping and Coulomb cap.
 
@@ -82,7 +82,7 @@ def history(hist, k, nx, ny, nz, vtx, vty, vtz, delta, r_eff, m_eff, g_eff, damp
     return fx, fy, fz
 
 
-@njit(cache=True, error_model="numpy", inline="always", fastmath=True)
+@njit(cache=True, error_model="numpy", inline="always")
 def frictionless(hist, k, nx, ny, nz, vtx, vty, vtz, delta, r_eff, m_eff, g_eff, damp, mu, fn, dt):
     """No tangential force (frictionless contacts)."""
     return 0.0, 0.0, 0.0

@@ -233,7 +233,7 @@ def _roll_resist_v(L0, L1, L2, mroll, h, R, j0, j1, j2):
             L2 - dl * (R[6] * u0 + R[7] * u1 + R[8] * u2))
 
 
-@njit(cache=True, error_model="numpy", parallel=True, fastmath=True)
+@njit(cache=True, error_model="numpy", parallel=True)
 def _sum_loads(bchunks, gravity, brange, S, K, D, pos, force, torque, rollm):
     """Member loads (force, torque about the centre of mass, rolling resistance) summed into
     each body, with its weight."""
@@ -283,7 +283,7 @@ def _store_motion(M, b, R, wx, wy, wz):
     M[MW + 2, b] = wz
 
 
-@njit(cache=True, error_model="numpy", parallel=True, fastmath=True)
+@njit(cache=True, error_model="numpy", parallel=True)
 def _integrate(nkick, moved, dt, px, py, pz, vx_, vy_, vz_, lx, ly, lz, qw_, qx_, qy_, qz_,
                K, D, r0, r1, r2, r3, r4, r5, r6, r7, r8, wx_, wy_, wz_, flag):
     """Kicks (nkick = 1 or 2 half kicks with the loads D), then, if moved, the free rotation
@@ -388,7 +388,7 @@ def _integrate_exact(dt, S, K, M, flag):
         _store_motion(M, b, R, wx, wy, wz)
 
 
-@njit(cache=True, error_model="numpy", parallel=True, fastmath=True)
+@njit(cache=True, error_model="numpy", parallel=True)
 def _place_members(bchunks, moved, brange, S, M, rel, roff, pos, vel, omg, pos_build,
                    bmaxdisp):
     """Members follow their bodies (:func:`_move_members`), by the threads' chunks."""

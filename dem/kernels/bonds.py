@@ -52,7 +52,7 @@ BROKEN_SHEAR = 2
 N_BOND_PARAMS = 11
 
 
-@njit(cache=True, error_model="numpy", fastmath=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _turn(px, py, pz, nx, ny, nz, c1, c2):
     """p put into the plane normal to n with its length kept, then turned about n by the
     angle whose Cayley coefficients are c1 = (1 - s^2/4)/(1 + s^2/4), c2 = s/(1 + s^2/4)."""
@@ -69,7 +69,7 @@ def _turn(px, py, pz, nx, ny, nz, c1, c2):
             c1 * pz + c2 * (nx * py - ny * px))
 
 
-@njit(cache=True, error_model="numpy", fastmath=True)
+@njit(cache=True, error_model="numpy")
 def bond_forces(pos, vel, omg, rad, bi, bj, bpar, bstate, bflag, btime, dt, t, fb):
     """Advance the intact bonds by dt, break the overloaded ones, and add their loads to
     fb (N, 6): force in columns 0-2, torque in 3-5.  Returns the number broken now."""

@@ -73,7 +73,7 @@ def _spin_kick(wx, wy, wz, tx, ty, tz, mroll, ii):
     return wx, wy, wz
 
 
-@njit(cache=True, error_model="numpy", parallel=True, fastmath=True)
+@njit(cache=True, error_model="numpy", parallel=True)
 def pair_forces(pos, vel, omg, rad, mass, mat, start, nbr, hist, hroll, chunks, table,
                 dt, ftbuf, counts, cidx, crow, cgeo, roff, dirty):
     """Forces and torques of every pair in contact, into per-chunk buffers ftbuf (T, N, 8):
@@ -196,7 +196,7 @@ def pair_forces(pos, vel, omg, rad, mass, mat, start, nbr, hist, hroll, chunks, 
             dflag[j >> BLOCK_SHIFT] = 1
 
 
-@njit(cache=True, error_model="numpy", parallel=True, fastmath=True)
+@njit(cache=True, error_model="numpy", parallel=True)
 def particle_update(mode, pos, vel, omg, rad, mass, inertia, mat, force, torque, rollm, ftbuf,
                     gravity, dt, wstart, welem, etype, eparam, ewall, wstate, wmat, table,
                     wslot, wnslot, whist, whroll, wforce_buf, wtorque_buf, pchunks, counts,

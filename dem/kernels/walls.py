@@ -29,7 +29,7 @@ TRIANGLE = 5
 N_PARAMS = 16
 
 
-@njit(cache=True, error_model="numpy", inline="always", fastmath=True)
+@njit(cache=True, error_model="numpy", inline="always")
 def _clamp(x, lo, hi):
     if x < lo:
         return lo, True
@@ -38,7 +38,7 @@ def _clamp(x, lo, hi):
     return x, False
 
 
-@njit(cache=True, error_model="numpy", inline="always", fastmath=True)
+@njit(cache=True, error_model="numpy", inline="always")
 def _finish(px, py, pz, qx, qy, qz, fnx, fny, fnz, edge):
     """Normal and distance from q to p; (fnx, fny, fnz) is the fallback when p lies on q."""
     dx = px - qx
@@ -51,7 +51,7 @@ def _finish(px, py, pz, qx, qy, qz, fnx, fny, fnz, edge):
     return qx, qy, qz, fnx, fny, fnz, 0.0, edge
 
 
-@njit(cache=True, error_model="numpy", inline="always", fastmath=True)
+@njit(cache=True, error_model="numpy", inline="always")
 def _radial(px, py, pz, ax, ay, az, dx, dy, dz):
     """Axial coordinate s, radial distance rho and radial unit vector of p about an axis."""
     rx = px - ax
@@ -73,7 +73,7 @@ def _radial(px, py, pz, ax, ay, az, dx, dy, dz):
     return s, 0.0, ex / n, ey / n, ez / n
 
 
-@njit(cache=True, error_model="numpy", fastmath=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _triangle(px, py, pz, p):
     """Closest point on a triangle (Ericson, Real-Time Collision Detection, 5.1.5)."""
     ax, ay, az = p[0], p[1], p[2]
@@ -114,7 +114,7 @@ def _triangle(px, py, pz, p):
     return (ax + abx * v + acx * w, ay + aby * v + acy * w, az + abz * v + acz * w, False)
 
 
-@njit(cache=True, error_model="numpy", fastmath=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def closest_point(etype, p, px, py, pz):
     """(qx, qy, qz, nx, ny, nz, dist, on_edge) of point p against element parameters p."""
     if etype == PLANE:

@@ -25,7 +25,9 @@ def test_study_a_json_layout_and_plots(capsys, tmp_path):
                           "--gen", "120", "--seed", "1", "--json", "--plots", tmp_path], capsys)
     assert code == 0, err
     j = json.loads(out)  # one JSON object and nothing else
-    assert set(j) == {"objectives", "pareto", "chosen", "minima"}
+    assert set(j) == {"objectives", "pareto", "chosen", "minima", "reachable", "reachability",
+                      "warnings"}
+    assert j["reachable"] == {"angle": True, "all": True}
     assert j["objectives"] == ["angle"]
     keys = {"A", "B", "F", "angle", "objective:angle"}
     assert all(set(p) == keys for p in j["pareto"]) and len(j["pareto"]) >= 40

@@ -75,6 +75,23 @@ def test_every_stage_then_resume_repeats_nothing(tmp_path, warm):
                   "Verification", "Time per stage"):
         assert f">{title}</h2>" in html
     assert html.count("data:image/png;base64,") >= 4
+    # the verdict first: before the contents, with the chosen point and the response rows
+    assert html.index("id='verdict'") < html.index("<ol>") < html.index(">Screening</h2>")
+    assert "Calibrated and verified" in html[:html.index("<ol>")]
+    summ = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summ["verified"] is True and summ["verdict"].startswith("Calibrated and verified")
+    (row,) = summ["verification"]
+    assert row["response"] == "restitution" and row["pass"] is True and row["n"] == 3
+    assert set(row) >= {"dem_mean", "dem_sd", "n", "lab_mean", "lab_sd", "lab_n", "p",
+                        "relative_error_pct", "pass"}
+    assert summ["chosen"]["e_sw"]["value"] == pytest.approx(chosen["e_sw"], abs=1e-9)
+    assert summ["runs"]["response_surface"] == 2 ** k + 2 * k + 3
+    assert summ["runs"]["screening"] == 12 and summ["seconds"]["verification"] > 0
+    assert summ["reachable"] == {"restitution": True, "all": True}
+    from dem._numba_setup import kernel_source_hash
+    assert summ["build"]["dem_kernels"] == kernel_source_hash()
+    cal = yaml.safe_load((tmp_path / "out" / "calibrated.yaml").read_text())
+    assert cal["fixed"]["restitution_seed_wall"] == pytest.approx(chosen["e_sw"], rel=1e-5)
     # the same command again: nothing is re-run, the results are the same
     with ResultStore(tmp_path / "out", mode="r") as store:
         before = {st: sorted(store.completed(st)) for st in store.stages()}
@@ -190,3 +207,126 @@ def test_a_data_only_study_needs_no_dem(tmp_path):
     ch = out.optimisation.chosen
     assert 0.2 <= ch["A"] <= 0.25 and 0.35 <= ch["B"] <= 0.4
     assert abs(float(ch["angle"]) - 24.92) < 1e-2
+
+
+def _drop_study(tmp_path, **changes):
+    doc = yaml.safe_load(EXAMPLE.read_text())
+    doc["output"] = str(tmp_path / "out")
+    doc["runner"] = {"workers": 1}
+    doc["stages"]["optimisation"].update(population=20, generations=20)
+    doc["stages"]["verification"]["replicates"] = 3
+    for k, v in changes.items():
+        doc[k] = v
+    path = tmp_path / "s.yaml"
+    path.write_text(yaml.safe_dump(doc, sort_keys=False))
+    return path
+
+
+def test_an_unreachable_target_stops_before_verification(tmp_path, warm, capsys):
+    # restitution 0.80 lies above what e_sw 0.35..0.60 gives (about 0.35..0.60)
+    path = _drop_study(tmp_path, measurements={"restitution": {"mean": 0.80, "sd": 0.02, "n": 10}})
+    code = main(["run", str(path), "--progress", "quiet", "--out", str(tmp_path / "elsewhere")])
+    text = capsys.readouterr().out
+    assert code == 0
+    assert not (tmp_path / "out").exists()               # --out: written elsewhere
+    out = tmp_path / "elsewhere"
+    summ = json.loads((out / "summary.json").read_text())
+    assert summ["verified"] is False and summ["verification"] == []
+    assert summ["reachable"] == {"restitution": False, "all": False}
+    assert "stopped before verification" in summ["verdict"] and summ["stopped"]
+    assert "verification" not in summ["runs"]
+    assert any("e_sw = 0.6" in w and "upper bound" in w for w in summ["warnings"])
+    assert "Not calibrated" in text and "stopped before verification" in text
+    html = (out / "report.html").read_text()
+    assert "Not calibrated" in html[:html.index("<ol>")] and "verdict fail" in html
+    with ResultStore(out, mode="r") as store:
+        assert "verification" not in store.stages()
+    # the study may ask to go on: then it verifies (and fails, by the pass rule)
+    doc = yaml.safe_load(path.read_text())
+    doc["stages"]["optimisation"]["on_unreachable"] = "continue"
+    path.write_text(yaml.safe_dump(doc, sort_keys=False))
+    assert main(["run", str(path), "--progress", "quiet", "--out", str(out)]) == 0
+    summ = json.loads((out / "summary.json").read_text())
+    assert summ["verified"] is False and summ["verification"][0]["pass"] is False
+    assert summ["verification"][0]["relative_error_pct"] > 3
+
+
+def test_fresh_keeps_one_set_of_discarded_runs_and_the_old_report_is_marked_stale(tmp_path, warm):
+    from calibrate.pipeline import mark_report_stale
+
+    path = _drop_study(tmp_path)
+    study = load_study(path)
+    run_study(study, progress="quiet")
+    html = (tmp_path / "out" / "report.html").read_text()
+    assert "STALE" not in html
+    mark_report_stale(tmp_path / "out")
+    assert "STALE: a new run of this study started" in (tmp_path / "out" / "report.html").read_text()
+    assert (tmp_path / "out" / "report.md").read_text().startswith("> **STALE**")
+    run_study(study, progress="quiet", fresh=True)
+    run_study(study, progress="quiet", fresh=True)
+    assert "STALE" not in (tmp_path / "out" / "report.html").read_text()   # the new report
+    discarded = tmp_path / "out" / "runs" / ".discarded"
+    sets = {p.name.split("-", 1)[1] for p in discarded.iterdir()}
+    assert len(sets) == 1                                # only the last --fresh's runs
+
+
+def test_runs_of_different_builds_are_said_to_be_mixed(tmp_path, warm):
+    import h5py
+
+    path = _drop_study(tmp_path)
+    study = load_study(path)
+    run_study(study, progress="quiet")
+    with ResultStore(tmp_path / "out", mode="r") as store:
+        first = sorted(store.completed("response_surface").values())[0]
+    with h5py.File(first, "a") as f:            # as if made by another kernel build
+        v = json.loads(f.attrs["versions"])
+        v["dem_kernels"] = "0123456789ab"
+        f.attrs["versions"] = json.dumps(v)
+    out = run_study(study, progress="quiet")
+    assert any("different builds" in w and "dem_kernels" in w for w in out.warnings)
+    summ = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert isinstance(summ["build"], list) and len(summ["build"]) == 2
+
+
+def test_a_cold_kernel_cache_is_announced(tmp_path, warm, monkeypatch):
+    import io
+
+    import numba
+
+    from calibrate.pipeline import COMPILE_NOTE, _say_if_compiling
+    from calibrate.progress import Progress
+
+    study = load_study(_drop_study(tmp_path))
+    buf = io.StringIO()
+    assert _say_if_compiling(study, Progress("bar", buf)) is False    # warm: nothing said
+    assert buf.getvalue() == ""
+    monkeypatch.setattr(numba.config, "CACHE_DIR", str(tmp_path / "empty"))
+    assert _say_if_compiling(study, Progress("bar", buf)) is True
+    assert COMPILE_NOTE in buf.getvalue() and "minutes" in buf.getvalue()
+
+
+def _chromium():
+    import shutil
+    for name in ("chromium", "chromium-browser", "google-chrome"):
+        if shutil.which(name):
+            return shutil.which(name)
+    return None
+
+
+@pytest.mark.skipif(_chromium() is None, reason="needs Chromium (Debian package chromium)")
+def test_the_report_opens_with_the_verdict_on_its_first_screen(tmp_path, warm):
+    import re
+
+    run_study(load_study(_drop_study(tmp_path)), progress="quiet")
+    h = tmp_path / "out" / "report.html"
+    dom = subprocess.run([_chromium(), "--headless", "--no-sandbox", "--disable-gpu",
+                          "--window-size=1280,800", "--virtual-time-budget=5000", "--dump-dom",
+                          h.resolve().as_uri()], capture_output=True, text=True, timeout=120).stdout
+    bottom = re.search(r'data-verdict-tables-bottom="(\d+)"', dom)
+    height = re.search(r'data-viewport-height="(\d+)"', dom)
+    assert bottom and height, dom[-2000:]
+    # the verdict, the chosen point and the response rows all above the fold
+    assert 0 < int(bottom.group(1)) <= int(height.group(1))
+    first = dom[:dom.index("<ol>")]
+    assert "Calibrated and verified" in first and "Chosen parameters" in first
+    assert "restitution" in first and "TOST p" in first

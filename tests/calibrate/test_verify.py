@@ -63,6 +63,52 @@ def test_two_responses_and_the_prediction():
     json.dumps(j, allow_nan=False)
 
 
+def test_noisy_replicates_far_from_the_lab_do_not_verify():
+    # three replicates scattering by 5 deg, 18.9 % below the lab: the t-test does not reject
+    noisy = [36.6, 41.4, 45.7]
+    r = compare({"repose": noisy}, {"repose": (50.9, 0.5, 10)}, test="welch")
+    row = r.table.loc["repose"]
+    assert row["p"] > 0.05 and row["not_rejected"]
+    assert row["rel_error_pct"] > 3 and not row["within_tolerance"]
+    assert not row["passed"] and not r.passed
+    assert row["verdict"].startswith("outside tolerance")
+    assert not row["equivalent"] and row["tost_p"] > 0.05
+
+
+def test_tost_by_hand_and_a_noisy_pass_is_marked():
+    x = np.array([34.6, 34.9, 34.7, 34.8, 34.65])
+    r = compare({"a": x}, {"a": (34.70, 0.49, 10)}, test="welch", tolerance_pct=3.0)
+    row = r.table.loc["a"]
+    m, s = x.mean(), x.std(ddof=1)
+    va, vb = s ** 2 / 5, 0.49 ** 2 / 10
+    se = np.sqrt(va + vb)
+    dof = (va + vb) ** 2 / (va ** 2 / 4 + vb ** 2 / 9)
+    delta = 0.03 * 34.70
+    p_ref = max(stats.t.sf((m - 34.70 + delta) / se, dof), stats.t.cdf((m - 34.70 - delta) / se, dof))
+    assert row["tost_p"] == pytest.approx(p_ref, rel=1e-12)
+    assert row["equivalent"] and row["passed"] and row["verdict"] == "verified"
+    assert row["cv_pct"] == pytest.approx(s / m * 100)
+    # the same mean from two spread replicates: passes, but equivalence is not shown
+    y = [33.2, 36.3]
+    row = compare({"a": y}, {"a": (34.70, 0.49, 10)}, test="welch").table.loc["a"]
+    assert row["passed"] and not row["equivalent"] and "noisy" in row["verdict"]
+    # summary rows carry the same verdict
+    (d,) = r.rows()
+    assert d["pass"] is True and d["response"] == "a" and d["relative_error_pct"] < 3
+    assert set(d) >= {"dem_mean", "dem_sd", "n", "lab_mean", "lab_sd", "lab_n", "p",
+                      "relative_error_pct", "pass"}
+
+
+def test_tolerance_decides_and_is_checked():
+    x = [25.6, 25.7, 25.8]
+    lab = (24.92, 0.5, 5)
+    assert not compare({"a": x}, {"a": lab}, tolerance_pct=3.0).passed      # 3.1 % off
+    r = compare({"a": x}, {"a": lab}, tolerance_pct=5.0)
+    assert r.table.loc["a", "within_tolerance"]
+    with pytest.raises(UserError, match="tolerance"):
+        compare({"a": x}, {"a": lab}, tolerance_pct=0.0)
+
+
 def test_compare_bad_input():
     with pytest.raises(UserError, match="needs the lab SD and N"):
         compare({"a": SIM}, {"a": 25.0}, test="welch")
@@ -137,8 +183,9 @@ def test_verification_on_a_small_dem_lab_test():
     batch = verify(test, point, {"angle": 20.0}, replicates=5, seed=12,
                    test="one-sample").values["angle"]
     lab = (float(batch.mean()), float(batch.std(ddof=1)), 5)
+    # (two batches of five 100-sphere piles differ by more than 3 %: a wide tolerance here)
     same = verify(test, point, {"angle": lab}, replicates=5, seed=11, test="welch",
-                  predicted={"angle": float(vals.mean())})
+                  predicted={"angle": float(vals.mean())}, tolerance_pct=50.0)
     assert same.passed and same.table.loc["angle", "pred_passed"]
     # a target far off fails: 8 deg, and at least 5 replicate sd, above the pile (lab sd 0.5 deg
     # over 10 repeats); the replicates' spread depends on the machine (one gave p = 0.012 at
@@ -198,7 +245,7 @@ def test_cli_verify_replicates_csv(capsys, tmp_path):
     assert j["test"] == "welch" and j["passed"] is True
     code, out, _ = run_cli(["verify", "--replicates", path, "--lab", "repose=30,0.49,10",
                             "--response", "repose"], capsys)
-    assert code == 1 and "FAIL" in out and "significantly different" in out
+    assert code == 1 and "NOT verified" in out and "significantly different" in out
     code, out, _ = run_cli(["verify", "--replicates", path, "--lab", "repose=34.7",
                             "--test", "one-sample", "--predicted", "repose=34.6"], capsys)
     assert code == 0 and "One-sample t-test" in out and "surrogate's prediction" in out

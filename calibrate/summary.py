@@ -1,0 +1,183 @@
+"""What a study hands to a script: ``summary.json`` and ``calibrated.yaml`` in its output folder.
+
+``summary.json``: the verdict (``verified``: true, false, or null when no verification ran),
+the sentence the report opens with, the chosen parameters in the units typed, one row per
+verified response (:meth:`calibrate.verify.VerificationResult.rows`: ``response``,
+``dem_mean``, ``dem_sd``, ``n``, ``lab_mean``, ``lab_sd``, ``lab_n``, ``p``,
+``relative_error_pct``, ``pass`` and the equivalence test beside them), the pass rule, the
+reachability of the targets (``reachable``: response -> bool and ``all``), the DEM runs and
+seconds per stage, the warnings, why the study stopped early (``stopped``), and what the runs'
+numbers depend on (``build``).
+
+``calibrated.yaml``: the calibrated parameters as a ``fixed:`` block (lab-test parameter
+names, values in the units typed) that another study can paste, with the study's own fixed
+parameters beside them.
+"""
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+
+def _clean(v):
+    if isinstance(v, (bool, np.bool_)):
+        return bool(v)
+    if isinstance(v, (int, np.integer)):
+        return int(v)
+    if isinstance(v, (float, np.floating)):
+        return float(v) if math.isfinite(v) else None
+    if isinstance(v, dict):
+        return {str(k): _clean(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_clean(x) for x in v]
+    return v
+
+
+def chosen_parameters(study, out) -> dict[str, dict]:
+    """name -> {value, unit, maps_to}: the verified point (the compromise, or the
+    verification's given params), in the units typed."""
+    point = {}
+    if out.verified_points:
+        point = dict(out.verified_points[0])
+    elif study.stages.verification is not None and study.stages.verification.params:
+        point = dict(study.stages.verification.params)
+    res = {}
+    for name, v in point.items():
+        p = study.parameter(name)
+        res[p.name] = {"value": float(v), "unit": p.unit, "maps_to": p.maps_to,
+                       "symbol": p.symbol}
+    return res
+
+
+def verdict(study, out) -> tuple[bool | None, str]:
+    """(verified, one sentence) of a study outcome: what the report and the console open with."""
+    chosen = chosen_parameters(study, out)
+    point = ", ".join(f"{n} = {c['value']:.4g}" + ("" if c["unit"] == "-" else f" {c['unit']}")
+                      for n, c in chosen.items())
+    if out.stopped:
+        return False, f"Not calibrated: the study stopped before verification: {out.stopped}."
+    if not out.verification:
+        if chosen:
+            return None, (f"Not verified: no verification stage ran; the optimisation chose "
+                          f"{point}.")
+        return None, "Not verified: no verification stage ran."
+    v = out.verification[0]
+    if v.passed:
+        return True, (f"Calibrated and verified: at {point or 'the given point'} every response "
+                      f"is within {v.tolerance_pct:g} % of the lab and not significantly "
+                      f"different from it (p > {v.alpha:g}).")
+    bad = [f"{name} {r['verdict']} ({r['rel_error_pct']:.1f} % off, p = {r['p']:.3g})"
+           for name, r in v.table.iterrows() if not r["passed"]]
+    return False, (f"Not calibrated: at {point or 'the given point'} the DEM re-runs do not "
+                   f"match the lab: {'; '.join(bad)}.")
+
+
+def next_steps(study, out) -> list[str]:
+    """What to try next, from what the outcome shows (empty when it verified)."""
+    ok, _ = verdict(study, out)
+    if ok:
+        return []
+    tips = []
+    reach = out.reachability.get("response_surface")
+    if reach is not None and not reach.all:
+        tips.append("The surrogate cannot meet the targets inside the bounds: " + reach.summary()
+                    + ". Widen the ranges of the parameters that move the missing response, add "
+                      "one that does, or check that the device can produce the lab's values.")
+    if any("predicted R^2" in w or "not significant" in w for w in out.warnings):
+        tips.append("A surrogate does not fit its runs (see the warnings): add replicates or "
+                    "centre points, narrow the ranges, or use the Gaussian process.")
+    if any("outside the design" in w or "on a bound" in w for w in out.warnings):
+        tips.append("The chosen point lies outside the design or on a bound: move the design's "
+                    "ranges there and run the response surface again.")
+    if out.verification and not tips:
+        v = out.verification[0]
+        if any(not r["within_tolerance"] and r["not_rejected"] for _, r in v.table.iterrows()):
+            tips.append("The replicates scatter too much to tell: add verification replicates "
+                        "or reduce the run-to-run spread of the lab test (larger device, more "
+                        "seeds).")
+        else:
+            tips.append("The surrogate's prediction at the chosen point and the DEM re-runs "
+                        "disagree: add the verification runs to the design and fit again, or "
+                        "refine the design around the chosen point.")
+    return tips
+
+
+def summary_document(study, out, build: dict | None = None) -> dict:
+    """The content of ``summary.json``."""
+    from calibrate.verify import pass_rule
+
+    ok, sentence = verdict(study, out)
+    doc = {"study": study.name, "study_file": str(study.path), "master_seed": int(study.seed),
+           "output": str(study.output), "verified": ok, "verdict": sentence,
+           "next_steps": next_steps(study, out),
+           "chosen": chosen_parameters(study, out), "verification": [], "pass_rule": None}
+    if out.verification:
+        v = out.verification[0]
+        doc["verification"] = v.rows()
+        doc["pass_rule"] = pass_rule(v.tolerance_pct, v.alpha, v.test)
+        if len(out.verification) > 1:
+            doc["more_points"] = [{"point": _clean(out.verified_points[k]) if k < len(out.verified_points) else None,
+                                   "passed": x.passed, "rows": x.rows()}
+                                  for k, x in enumerate(out.verification[1:], start=1)]
+    reach = out.reachability.get("response_surface") or out.reachability.get("screening")
+    doc["reachable"] = reach.flags if reach is not None else None
+    doc["reachability"] = {st: r.to_json() for st, r in out.reachability.items()}
+    doc["runs"] = {st: int(len(df)) for st, df in out.tables.items()}
+    doc["failed_runs"] = {st: len(f) for st, f in out.failures.items()}
+    doc["seconds"] = {st: round(float(s), 3) for st, s in out.timings.items()}
+    doc["warnings"] = list(out.warnings) + [f"{st}: {w}" for st, r in out.reachability.items()
+                                            for w in r.warnings]
+    doc["stopped"] = out.stopped
+    if build is not None:
+        doc["build"] = build
+    return _clean(doc)
+
+
+def _yaml_value(value: float, unit: str):
+    return float(f"{value:.6g}") if unit == "-" else f"{value:.6g} {unit}"
+
+
+def calibrated_yaml(study, out) -> str:
+    """A ``fixed:`` block of the calibrated parameters (and the study's own fixed ones)."""
+    import yaml
+
+    ok, sentence = verdict(study, out)
+    chosen = chosen_parameters(study, out)
+    fixed = {}
+    notes = []
+    for name, c in chosen.items():
+        if c["maps_to"]:
+            fixed[c["maps_to"]] = _yaml_value(c["value"], c["unit"])
+            notes.append(f"#   {c['maps_to']}: parameter {name} ({c['symbol']})")
+    for lab, f in study.fixed.items():
+        typed = f.typed
+        v = _clean(float(typed)) if _is_number(typed) else typed
+        fixed.setdefault(lab, v)
+    head = [f"# Calibrated parameters of study {study.name!r} ({study.path}), master seed "
+            f"{study.seed}.", "# " + sentence, "# Paste the block into another study's file "
+            "(lab-test parameter names; units as the study typed them)."] + notes
+    body = yaml.safe_dump({"fixed": fixed}, sort_keys=False, default_flow_style=False)
+    return "\n".join(head) + "\n" + body
+
+
+def _is_number(text) -> bool:
+    try:
+        float(text)
+        return True
+    except (TypeError, ValueError):
+        return False
+
+
+def write_summary(study, out, build: dict | None = None) -> tuple[Path, Path]:
+    """Write ``summary.json`` and ``calibrated.yaml`` into the study's output folder."""
+    folder = Path(study.output)
+    folder.mkdir(parents=True, exist_ok=True)
+    s_path, y_path = folder / "summary.json", folder / "calibrated.yaml"
+    tmp = s_path.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(summary_document(study, out, build), indent=1, allow_nan=False) + "\n")
+    tmp.replace(s_path)
+    y_path.write_text(calibrated_yaml(study, out))
+    return s_path, y_path
