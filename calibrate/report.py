@@ -115,7 +115,7 @@ padding:0 1em;color:#222;line-height:1.45}
 h1{border-bottom:2px solid #446;padding-bottom:.2em} h2{margin-top:1.8em;color:#334}
 table{border-collapse:collapse;margin:.6em 0 1.2em;font-size:.9em}
 th,td{border:1px solid #bbb;padding:.2em .55em;text-align:right} th{background:#eef}
-td:first-child,th:first-child{text-align:left}
+td:first-child,th:first-child,td.text{text-align:left}
 caption{caption-side:top;text-align:left;font-weight:600;padding:.2em 0}
 figure{display:inline-block;margin:.5em 1em .8em 0;vertical-align:top}
 figure img{max-width:520px;border:1px solid #ddd} figcaption{font-size:.85em;color:#555;max-width:520px}
@@ -171,7 +171,9 @@ def build_report(outdir) -> tuple[Path, Path]:
                      + "</caption><tr>" + "".join(f"<th>{html.escape(c)}</th>" for c in cols)
                      + "</tr>")
             for row in t["rows"]:
-                h.append("<tr>" + "".join(f"<td>{html.escape(_fmt(v))}</td>" for v in row) + "</tr>")
+                h.append("<tr>" + "".join(
+                    f"<td class='text'>{html.escape(v)}</td>" if isinstance(v, str)
+                    else f"<td>{html.escape(_fmt(v))}</td>" for v in row) + "</tr>")
             h.append("</table></div>")
             md += [f"**{t['caption']}**", "", "| " + " | ".join(cols) + " |",
                    "|" + "---|" * len(cols)]

@@ -16,24 +16,18 @@ parameters beside them.
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
-
-import numpy as np
 
 
 def _clean(v):
-    if isinstance(v, (bool, np.bool_)):
-        return bool(v)
-    if isinstance(v, (int, np.integer)):
-        return int(v)
-    if isinstance(v, (float, np.floating)):
-        return float(v) if math.isfinite(v) else None
+    """JSON-ready: NumPy scalars as Python ones, NaN as None, through dicts and lists."""
+    from calibrate.verify import _clean as scalar
+
     if isinstance(v, dict):
         return {str(k): _clean(x) for k, x in v.items()}
     if isinstance(v, (list, tuple)):
         return [_clean(x) for x in v]
-    return v
+    return scalar(v)
 
 
 def chosen_parameters(study, out) -> dict[str, dict]:
@@ -71,8 +65,15 @@ def verdict(study, out) -> tuple[bool | None, str]:
                       f"different from it (p > {v.alpha:g}).")
     bad = [f"{name} {r['verdict']} ({r['rel_error_pct']:.1f} % off, p = {r['p']:.3g})"
            for name, r in v.table.iterrows() if not r["passed"]]
+    why = ""
+    reach = out.reachability.get("response_surface")
+    if reach is not None and not reach.all:
+        missing = [r for r, t in reach.targets.items() if not t.reachable]
+        why = (" The surrogate said so before verification: "
+               + (f"{', '.join(missing)} cannot reach the lab value in the bounds."
+                  if missing else "the targets cannot be met together in the bounds."))
     return False, (f"Not calibrated: at {point or 'the given point'} the DEM re-runs do not "
-                   f"match the lab: {'; '.join(bad)}.")
+                   f"match the lab: {'; '.join(bad)}.{why}")
 
 
 def next_steps(study, out) -> list[str]:

@@ -66,6 +66,7 @@ def contour_slices(predict, center, half_range, names: list[str], prefix: Path,
     reach = np.ones(len(names))
     if pts is not None and len(pts):
         reach = np.maximum(reach, np.abs((pts - center) / half).max(axis=0))
+    reach = reach * 1.05          # the outermost design points inside the frame
     base = center if chosen is None else np.asarray(chosen, float)
     paths = []
     for i, j in combinations(range(len(names)), 2):
