@@ -53,6 +53,7 @@ class StudyOutcome:
     stopped: str | None = None                          # why the study stopped early
     warnings: list = field(default_factory=list)        # surrogate quality, bounds, ...
     builds: list = field(default_factory=list)          # distinct builds of the stored runs
+    adaptive: object = None                             # AdaptiveResult of the adaptive stage
 
 
 def _png_file(path) -> bytes:
@@ -341,6 +342,11 @@ def _pipeline(study, out, clock, runner, ref, store, prog):
             out.tables["response_surface"] = df
             out.rsm_factors = fs
 
+    # ---------------------------------------------------------------- adaptive
+    if S.adaptive is not None:
+        with clock("adaptive"):
+            _adaptive(study, out, runner, ref, store, prog)
+
     # ---------------------------------------------------------------- surrogates
     if S.surrogate is not None:
         with clock("surrogate"):
@@ -405,12 +411,7 @@ def _pipeline(study, out, clock, runner, ref, store, prog):
                            targets={o.response: o.target for o in objs if o.sense == "target"})
             out.warnings += _point_warnings(study, out, fs)
             if reach is not None and not reach.all and op.on_unreachable == "stop":
-                out.stopped = ("the targets cannot be reached together inside the bounds by the "
-                               "surrogate (" + reach.summary() + "); verification not run. "
-                               "Widen the parameter ranges, add a parameter that moves the "
-                               "missing response, or change the device; set "
-                               "stages.optimisation.on_unreachable: continue to verify anyway")
-                prog.message("calibrate: stopped before verification: " + out.stopped)
+                _stop_unreachable(out, prog, reach, "surrogate", "optimisation")
 
     # ---------------------------------------------------------------- verification
     if S.verification is not None and out.stopped is None:
@@ -438,7 +439,9 @@ def _pipeline(study, out, clock, runner, ref, store, prog):
                 sub = df[df["row"] == row] if "row" in df.columns else df
                 values = {r: sub[r].to_numpy(dtype=float) for r in resp if r in lab}
                 predicted = None
-                if out.surrogates and k < len(pts):
+                if out.adaptive is not None and k == 0:
+                    predicted = {r: v for r, v in out.adaptive.predicted.items() if r in values}
+                elif out.surrogates and k < len(pts):
                     X = pd.DataFrame([{f: pts[k][f] for f in out.rsm_factors}])
                     predicted = {}
                     kind = S.surrogate.kind
@@ -455,6 +458,83 @@ def _pipeline(study, out, clock, runner, ref, store, prog):
                 results.append(compare(values, lab, alpha=vs.alpha, test=test, predicted=predicted,
                                        tolerance_pct=vs.tolerance_pct))
             out.verification = results
+
+
+def _adaptive(study, out, runner, ref, store, prog):
+    """The adaptive stage: each round's runs go through the runner into the store.  A resumed
+    study replays the sequence: every point it chooses again has the same key, so the store
+    hands back the stored run instead of running it (only runs in flight are lost)."""
+    from calibrate.adaptive import calibrate_adaptive
+    from calibrate.study import RunSpec, run_key
+
+    st = study.stages.adaptive
+    names = [p.name for p in study.parameters]
+    bounds = {f: study.parameter(f).range for f in st.factors}
+    targets = {r: (m.mean, m.sd, m.n) for r, m in study.measurements.items()
+               if r in study.responses}
+    old = store.plan("adaptive") or {}
+    specs = [RunSpec("adaptive", r["row"], r["replicate"], r["seed"], r["params"], {}, r["key"],
+                     tuple(study.responses)) for r in old.get("runs", [])
+             if old.get("master_seed") == study.seed]
+    by_key = {sp.key: sp for sp in specs}
+
+    def run_batch(jobs):
+        wanted = []
+        for p, seed in jobs:
+            values = {n: study.parameter(n).hold for n in names}
+            values.update(p)
+            params = study.lab_params(values)
+            key = run_key("adaptive", params, 0, seed)
+            if key not in by_key:
+                sp = RunSpec("adaptive", len(specs), 0, seed, params, values, key,
+                             tuple(study.responses))
+                specs.append(sp)
+                by_key[key] = sp
+            wanted.append(by_key[key])
+        res = runner.run(specs, ref, store, master_seed=study.seed, on_failure=study.on_failure,
+                         progress=prog)
+        out.failures["adaptive"] = res.failures()
+        _check_builds(store, out, prog)
+        results = []
+        for sp in wanted:
+            run = store.read("adaptive", sp.key, arrays=False)
+            if run.status != "ok":
+                raise UserError(f"stage adaptive: run {sp.row + 1} failed ({run.reason}); the "
+                                "sequence cannot go on without it. Fix the cause and run the "
+                                "study again (the stored runs are kept), or narrow the bounds")
+            results.append(run.responses)
+        return results
+
+    res = calibrate_adaptive(None, bounds, targets, max_runs=st.max_runs, batch=st.batch,
+                             seed=study.stage_seed("adaptive") % (2 ** 32),
+                             initial=st.initial, tolerance_pct=st.tolerance_pct,
+                             run_batch=run_batch)
+    out.adaptive = res
+    out.tables["adaptive"] = res.history
+    out.rsm_factors = list(st.factors)
+    out.verified_points = [dict(res.chosen)]
+    prog.message(f"adaptive: {res.n_runs} runs ({res.stopped}); predicted compromise "
+                 + ", ".join(f"{f} = {v:.4g}" for f, v in res.chosen.items()))
+    reach = res.reachability
+    out.reachability["adaptive"] = reach
+    prog.message(f"adaptive: reachability: {reach.summary()}")
+    for w in reach.warnings:
+        prog.message(f"adaptive: warning: {w}")
+    for f, v in res.chosen.items():
+        lo, hi = bounds[f]
+        if v <= lo + 1e-3 * (hi - lo) or v >= hi - 1e-3 * (hi - lo):
+            out.warnings.append(f"the chosen {f} = {v:.4g} sits on a bound of the search "
+                                f"({lo:.4g}..{hi:.4g}): the optimum may lie beyond it")
+    if not reach.all and st.on_unreachable == "stop":
+        _stop_unreachable(out, prog, reach, "Gaussian processes", "adaptive")
+
+
+def _stop_unreachable(out, prog, reach, models: str, stage: str) -> None:
+    out.stopped = (f"the targets cannot be reached together inside the bounds by the {models} "
+                   f"({reach.summary()}); verification not run. Widen the parameter ranges, add "
+                   "a parameter that moves the missing response, or change the device; set "
+                   f"stages.{stage}.on_unreachable: continue to verify anyway")
+    prog.message("calibrate: stopped before verification: " + out.stopped)
 
 
 def _predictor(model, fs):
@@ -627,6 +707,8 @@ def write_study_report(study, out: StudyOutcome):
                                             v.table.reset_index() if v.table.index.name else v.table))
                 sec.figures += _pile_images(study, out)
             sections.append(sec)
+        if out.adaptive is not None:
+            sections.append(_adaptive_section(study, out))
         if out.optimisation is not None:
             from calibrate.optimize import write_plots as op_plots
             r = out.optimisation
@@ -673,7 +755,8 @@ def _verdict_section(study, out) -> Section:
         sec.notes.append("What decides: " + pass_rule(v.tolerance_pct, v.alpha, v.test)
                               + f". The equivalence test (TOST, margin {v.tolerance_pct:g} %) "
                               "and the replicates' spread show whether a pass is clear or noisy.")
-    reach = out.reachability.get("response_surface")
+    from calibrate.summary import final_reachability
+    reach = final_reachability(out)
     if reach is not None:
         sec.notes.append("Reachability (the surrogate over the search bounds): "
                          + reach.summary() + ".")
@@ -682,6 +765,72 @@ def _verdict_section(study, out) -> Section:
         sec.notes.append("Warning: " + w)
     for tip in next_steps(study, out):
         sec.notes.append("Next: " + tip)
+    return sec
+
+
+def _adaptive_section(study, out) -> Section:
+    """The adaptive stage's rounds: the runs on the parameter plane, the models' predicted
+    responses with the targets, and the convergence of the predicted error."""
+    res = out.adaptive
+    fs = list(res.bounds)
+    sec = Section("Adaptive design (Gaussian processes choose the runs)", paragraphs=[
+        f"{res.n_runs} DEM runs in {int(res.history['round'].max()) + 1} rounds "
+        f"({int((res.history['round'] == 0).sum())} space-filling, then up to "
+        f"{study.stages.adaptive.batch} a round); stopped: "
+        + ("the models' compromise met every target within "
+           f"{study.stages.adaptive.tolerance_pct:g} % with a small enough uncertainty"
+           if res.stopped == "converged" else f"at max_runs = {study.stages.adaptive.max_runs}")
+        + ". Predicted compromise: " + ", ".join(f"{f} = {v:.4g}" for f, v in res.chosen.items())
+        + "; predicted there: " + ", ".join(f"{r} {m:.4g} +/- {sd:.2g}"
+                                            for r, (m, sd) in res.predicted.items()) + "."])
+    cols = ["run", "round"] + fs + list(res.targets) + ["seed"]
+    sec.tables.append(Table("Runs of the adaptive design", res.history[cols]))
+    sec.tables.append(Table("Rounds: the best predicted worst relative error and its 95 % "
+                            "half-width", res.rounds))
+    H = res.history
+
+    def convergence(fig):
+        ax = fig.add_subplot(111)
+        R = res.rounds
+        ax.errorbar(R["runs"], R["best_predicted_error_pct"], yerr=R["half_width_pct"], fmt="o-",
+                    capsize=3, label="best predicted worst relative error (95 % half-width)")
+        ax.axhline(study.stages.adaptive.tolerance_pct, color="red", ls="--", lw=1,
+                   label=f"tolerance {study.stages.adaptive.tolerance_pct:g} %")
+        ax.set_xlabel("DEM runs")
+        ax.set_ylabel("relative error (%)")
+        ax.legend(fontsize=8)
+    sec.figures.append(Figure("adaptive_convergence", "Convergence: the models' best predicted "
+                              "worst relative error against the runs made", _fig(convergence)))
+    if len(fs) >= 2:
+        fi, fj = fs[0], fs[1]
+        lo, hi = np.array([res.bounds[f][0] for f in fs]), np.array([res.bounds[f][1] for f in fs])
+        gi, gj = np.linspace(lo[0], hi[0], 61), np.linspace(lo[1], hi[1], 61)
+        xi, xj = np.meshgrid(gi, gj)
+        X = np.tile([res.chosen[f] for f in fs], (xi.size, 1))
+        X[:, 0], X[:, 1] = xi.ravel(), xj.ravel()
+        mu, _ = res.predict(X)
+        for k, r in enumerate(res.targets):
+            z = mu[:, k].reshape(xi.shape)
+            t = res.targets[r][0]
+
+            def plane(fig, z=z, t=t, r=r):
+                ax = fig.add_subplot(111)
+                cs = ax.contourf(xi, xj, z, levels=15, cmap="viridis")
+                fig.colorbar(cs, ax=ax, label=f"predicted {r}")
+                if z.min() <= t <= z.max():
+                    ax.contour(xi, xj, z, levels=[t], colors="red", linewidths=1.5)
+                    ax.plot([], [], "r-", label=f"lab {t:g}")
+                sc = ax.scatter(H[fi], H[fj], c=H["round"], cmap="autumn", edgecolors="k",
+                                s=30, zorder=3, label="runs (colour: round)")
+                ax.scatter([res.chosen[fi]], [res.chosen[fj]], marker="*", s=220, c="white",
+                           edgecolors="k", zorder=4, label="predicted compromise")
+                ax.set_xlabel(fi)
+                ax.set_ylabel(fj)
+                ax.legend(loc="upper left", fontsize=7, framealpha=0.85)
+                del sc
+            sec.figures.append(Figure(f"adaptive_{r}", f"Gaussian process of {r} over {fi} and "
+                                      f"{fj}: the runs by round, the lab value (red) and the "
+                                      "predicted compromise (star)", _fig(plane)))
     return sec
 
 

@@ -138,15 +138,16 @@ __all__ = [
     "StudyError", "Study", "SeedMaterial", "VolumeDistribution", "WallMaterial", "LabTestSpec",
     "Measurement", "Parameter", "FixedParameter", "DataSource", "ScreeningStage",
     "SteepestAscentStage", "ResponseSurfaceStage", "SurrogateStage", "Objective",
-    "OptimisationStage", "VerificationStage", "RunnerConfig", "Stages", "RunSpec", "UNITS",
+    "OptimisationStage", "VerificationStage", "AdaptiveStage", "RunnerConfig", "Stages", "RunSpec", "UNITS",
     "STAGE_ORDER", "DESIGN_STAGES", "load_study", "loads_study", "stage_design", "expand_runs",
     "derive_seed", "run_key", "plan_document", "load_stage_data", "summarize", "design_problems",
 ]
 
-STAGE_ORDER = ("screening", "steepest_ascent", "response_surface", "surrogate", "optimisation",
-               "verification")
-# stages whose design points are lab-test runs (or rows of a data file)
-DESIGN_STAGES = ("screening", "steepest_ascent", "response_surface", "verification")
+STAGE_ORDER = ("screening", "steepest_ascent", "response_surface", "adaptive", "surrogate",
+               "optimisation", "verification")
+# stages whose design points are lab-test runs (or rows of a data file); the adaptive stage's
+# points are chosen while it runs
+DESIGN_STAGES = ("screening", "steepest_ascent", "response_surface", "verification", "adaptive")
 
 # SI unit of a lab-test parameter -> the units a user may type for it, with the factor to SI
 UNITS: dict[str, dict[str, float]] = {
@@ -647,6 +648,23 @@ class VerificationStage:
 
 
 @dataclass(frozen=True)
+class AdaptiveStage:
+    """Gaussian processes choose the runs (:func:`calibrate.adaptive.calibrate_adaptive`):
+    ``initial`` space-filling runs, then rounds of ``batch``, at most ``max_runs``, over
+    ``factors`` in their low..high; the stop within ``tolerance_pct`` of every target."""
+
+    factors: tuple[str, ...]
+    initial: int | None
+    batch: int
+    max_runs: int
+    tolerance_pct: float
+    on_unreachable: str = "stop"
+    data: None = None
+    replicates: int = 1
+    name: str = "adaptive"
+
+
+@dataclass(frozen=True)
 class RunnerConfig:
     """Where runs go: ``workers`` local processes, or a Dask ``scheduler`` address;
     ``retries`` of a run whose worker was lost; Numba ``threads_per_worker``."""
@@ -664,6 +682,7 @@ class Stages:
     screening: ScreeningStage | None = None
     steepest_ascent: SteepestAscentStage | None = None
     response_surface: ResponseSurfaceStage | None = None
+    adaptive: AdaptiveStage | None = None
     surrogate: SurrogateStage | None = None
     optimisation: OptimisationStage | None = None
     verification: VerificationStage | None = None
@@ -851,6 +870,8 @@ _STAGE_KEYS = {
                         "data": ""},
     "response_surface": {"skip": "", "design": "", "factors": "", "alpha": "", "center": "",
                          "ranges": "", "replicates": "", "data": ""},
+    "adaptive": {"skip": "", "factors": "", "initial": "", "batch": "", "max_runs": "",
+                 "tolerance_pct": "", "on_unreachable": ""},
     "surrogate": {"skip": "", "kind": "", "model": "", "responses": ""},
     "optimisation": {"skip": "", "objectives": "", "population": "", "generations": "",
                      "seed": "", "compromise": "", "weights": "", "bounds": "",
@@ -1552,6 +1573,36 @@ def _stages(rd, raw, parameters, responses, measurements, replicates, seed, file
             out["optimisation"] = OptimisationStage(tuple(objs), pop, gen, oseed, compromise,
                                                     weights, bounds, allow, on_unreach)
 
+    # -------------------------------------------------------------- adaptive
+    if "adaptive" in st:
+        path = "stages.adaptive"
+        s = rd.mapping(path, st["adaptive"], _STAGE_KEYS["adaptive"])
+        skip = rd.boolean(f"{path}.skip", s["skip"]) if "skip" in s else False
+        if not skip:
+            for other in ("screening", "steepest_ascent", "response_surface", "surrogate",
+                          "optimisation"):
+                if other in out:
+                    raise rd.error(path, f"the adaptive stage replaces stage {other}; a study "
+                                   "runs one or the other", f"skip: true for stage {other}, or "
+                                   "no adaptive stage")
+            fs = factor_list(f"{path}.factors", s["factors"], False) if "factors" in s \
+                else tuple(names)
+            if not fs:
+                raise rd.error(f"{path}.factors", "no factor to calibrate", "parameter names")
+            targets = [r for r in responses if r in measurements]
+            if not targets:
+                raise rd.error(path, "no response has a measurement to calibrate against",
+                               "a measurements entry")
+            batch = rd.integer(f"{path}.batch", s.get("batch", 2), 1, 100)
+            max_runs = rd.integer(f"{path}.max_runs", s.get("max_runs", 12), len(fs) + 1, 10000)
+            initial = rd.integer(f"{path}.initial", s["initial"], len(fs) + 1, max_runs) \
+                if "initial" in s else None
+            tol = rd.number(f"{path}.tolerance_pct", s.get("tolerance_pct", 3.0), 0.0, 100.0,
+                            True, True)
+            on_unreach = rd.text(f"{path}.on_unreachable", s.get("on_unreachable", "stop"),
+                                 ("stop", "continue"))
+            out["adaptive"] = AdaptiveStage(tuple(fs), initial, batch, max_runs, tol, on_unreach)
+
     # -------------------------------------------------------------- verification
     if "verification" in st:
         path, s, skip, _ = _stage_common(rd, "verification", st["verification"], replicates)
@@ -1567,9 +1618,10 @@ def _stages(rd, raw, parameters, responses, measurements, replicates, seed, file
                 for n, v in pm.items():
                     q = next(q for q in parameters if q.name == n)
                     params[n] = rd.number(f"{path}.params.{n}", v, unit=q.unit)
-            elif "optimisation" not in out:
+            elif "optimisation" not in out and "adaptive" not in out:
                 raise rd.error(path, "nothing to verify: the optimisation stage is skipped and no "
-                               "params are given", "params: {name: value}, or an optimisation stage")
+                               "params are given", "params: {name: value}, or an optimisation "
+                               "or adaptive stage")
             resp = rd.name_list(f"{path}.responses", s["responses"], responses, "responses") \
                 if "responses" in s else tuple(r for r in responses if r in measurements)
             for i, r in enumerate(resp):
@@ -1950,6 +2002,8 @@ def summarize(study: Study) -> list[str]:
                 if n is not None:
                     total += n
                     text += f"; {n} runs"
+                elif s == "adaptive":
+                    text += f"; {st.max_runs} runs at most, chosen as it goes"
                 else:
                     text += "; runs set by the earlier stages"
         L.append(f"  stage {s}: {text}")
@@ -1985,8 +2039,14 @@ def _stage_text(study, s, st) -> str:
                          for o in st.objectives)
         return (f"NSGA-II population {st.population}, {st.generations} generations, seed {st.seed}; "
                 f"{objs}; compromise {st.compromise}")
+    if s == "adaptive":
+        init = st.initial if st.initial is not None else "2 x factors + 2"
+        return (f"Gaussian processes choose the runs on {', '.join(st.factors)}: {init} "
+                f"space-filling, then rounds of {st.batch}, at most {st.max_runs}")
     if s == "verification":
-        pt = "the given point" if st.params else f"{st.points} Pareto point(s)"
+        pt = "the given point" if st.params else (
+            "the adaptive stage's compromise" if study.stages.adaptive is not None
+            else f"{st.points} Pareto point(s)")
         return f"{st.replicates} replicates at {pt}, {st.test} t-test at alpha {st.alpha:g}"
     return ""
 

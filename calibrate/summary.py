@@ -30,6 +30,11 @@ def _clean(v):
     return scalar(v)
 
 
+def final_reachability(out):
+    """The reachability that decides: of the response surface or the adaptive stage."""
+    return out.reachability.get("response_surface") or out.reachability.get("adaptive")
+
+
 def chosen_parameters(study, out) -> dict[str, dict]:
     """name -> {value, unit, maps_to}: the verified point (the compromise, or the
     verification's given params), in the units typed."""
@@ -66,10 +71,10 @@ def verdict(study, out) -> tuple[bool | None, str]:
     bad = [f"{name} {r['verdict']} ({r['rel_error_pct']:.1f} % off, p = {r['p']:.3g})"
            for name, r in v.table.iterrows() if not r["passed"]]
     why = ""
-    reach = out.reachability.get("response_surface")
+    reach = final_reachability(out)
     if reach is not None and not reach.all:
         missing = [r for r, t in reach.targets.items() if not t.reachable]
-        why = (" The surrogate said so before verification: "
+        why = (" The fitted models said so before verification: "
                + (f"{', '.join(missing)} cannot reach the lab value in the bounds."
                   if missing else "the targets cannot be met together in the bounds."))
     return False, (f"Not calibrated: at {point or 'the given point'} the DEM re-runs do not "
@@ -82,7 +87,7 @@ def next_steps(study, out) -> list[str]:
     if ok:
         return []
     tips = []
-    reach = out.reachability.get("response_surface")
+    reach = final_reachability(out)
     if reach is not None and not reach.all:
         tips.append("The surrogate cannot meet the targets inside the bounds: " + reach.summary()
                     + ". Widen the ranges of the parameters that move the missing response, add "
@@ -123,7 +128,7 @@ def summary_document(study, out, build: dict | None = None) -> dict:
             doc["more_points"] = [{"point": _clean(out.verified_points[k]) if k < len(out.verified_points) else None,
                                    "passed": x.passed, "rows": x.rows()}
                                   for k, x in enumerate(out.verification[1:], start=1)]
-    reach = out.reachability.get("response_surface") or out.reachability.get("screening")
+    reach = final_reachability(out) or out.reachability.get("screening")
     doc["reachable"] = reach.flags if reach is not None else None
     doc["reachability"] = {st: r.to_json() for st, r in out.reachability.items()}
     doc["runs"] = {st: int(len(df)) for st, df in out.tables.items()}

@@ -59,7 +59,8 @@ def run(args) -> int:
                   f"vs lab {row['lab_mean']:.4g}; {row['rel_error_pct']:.2f} % off "
                   f"(tolerance {row['tolerance_pct']:g} %), p = {row['p']:.3g}, TOST p = "
                   f"{row['tost_p']:.3g} -> {row['verdict']}", file=stream)
-    reach = out.reachability.get("response_surface")
+    from calibrate.summary import final_reachability
+    reach = final_reachability(out)
     for w in list(out.warnings) + (list(reach.warnings) if reach is not None else []):
         print(f"warning: {w}", file=stream)
     failed = sum(len(f) for f in out.failures.values())

@@ -8,6 +8,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pandas as pd
 import pytest
 import yaml
 
@@ -330,3 +331,45 @@ def test_the_report_opens_with_the_verdict_on_its_first_screen(tmp_path, warm):
     first = dom[:dom.index("<ol>")]
     assert "Calibrated and verified" in first and "Chosen parameters" in first
     assert "restitution" in first and "TOST p" in first
+
+
+ADAPTIVE = ROOT / "studies" / "drop_restitution_adaptive.yaml"
+
+
+def test_the_adaptive_stage_verifies_resumes_and_reports(tmp_path, warm):
+    doc = yaml.safe_load(ADAPTIVE.read_text())
+    doc["output"] = str(tmp_path / "out")
+    doc["runner"] = {"workers": 1}
+    doc["stages"]["adaptive"]["max_runs"] = 10
+    path = tmp_path / "a.yaml"
+    path.write_text(yaml.safe_dump(doc, sort_keys=False))
+    study = load_study(path)
+    out = run_study(study, progress="quiet")
+    res = out.adaptive
+    assert 6 <= res.n_runs <= 10 and (res.history["round"] == 0).sum() == 6
+    summ = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summ["verified"] is True and summ["runs"]["adaptive"] == res.n_runs
+    assert summ["chosen"]["e_sw"]["value"] == pytest.approx(res.chosen["e_sw"])
+    assert abs(summ["verification"][0]["dem_mean"] - 0.46) < 0.46 * 0.03
+    html = (tmp_path / "out" / "report.html").read_text()
+    assert ">Adaptive design (Gaussian processes choose the runs)</h2>" in html
+    assert "Convergence" in html and "runs by round" in html
+    # the same command again: nothing is re-run, the same sequence and point
+    with ResultStore(tmp_path / "out", mode="r") as store:
+        files = sorted(p.name for p in store.completed("adaptive").values())
+    again = run_study(study, progress="quiet")
+    assert again.adaptive.chosen == res.chosen
+    with ResultStore(tmp_path / "out", mode="r") as store:
+        assert sorted(p.name for p in store.completed("adaptive").values()) == files
+    # a run lost (as if the study was killed while it ran): only that run is made again
+    with ResultStore(tmp_path / "out", mode="r") as store:
+        last = max(store.completed("adaptive").values(), key=lambda p: p.name)
+        runs = store.runs("adaptive")
+    lost = [r for r in runs if r.path == last][0]
+    last.unlink()
+    resumed = run_study(study, progress="quiet")
+    pd.testing.assert_frame_equal(resumed.adaptive.history, res.history)
+    assert resumed.failures["adaptive"] == []
+    with ResultStore(tmp_path / "out", mode="r") as store:
+        back = store.read("adaptive", lost.key, arrays=False)
+    assert back.responses == lost.responses and back.finished > lost.finished

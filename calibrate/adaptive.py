@@ -1,0 +1,295 @@
+"""Adaptive calibration: Gaussian processes choose the next runs of any simulator.
+
+:func:`calibrate_adaptive` calibrates ``simulate(params, seed) -> {response: value}`` against
+lab targets in few runs:
+
+1. a space-filling start: ``initial`` points of a scrambled Latin hypercube of the bounds
+   (optimised for centred discrepancy, seeded);
+2. rounds of ``batch`` points (one per worker).  Each response gets a Gaussian process over
+   the unit cube of the bounds (scikit-learn, anisotropic Matern 5/2 plus a white-noise term:
+   DEM runs at one point scatter by a degree or more, so the models smooth rather than
+   interpolate).  The objective is the one the optimisation stage minimises with the minimax
+   rule, ``f(x) = max_i |y_i(x) - t_i| / |t_i|`` (the worst relative error).  A candidate's
+   worth is its expected improvement of ``f`` over the best predicted value among the runs so
+   far, estimated by Monte Carlo over the GPs' posteriors (fixed normal draws, so the
+   choice is repeatable): it balances refinement near the predicted optimum (low mean)
+   against exploration (large posterior sd).  The candidates are a Sobol sample of the box,
+   local refinements of the predicted optimum and the points already run (a replicate is
+   chosen where the noise makes it worth more than a new point).  A batch is filled
+   greedily: after each pick the models are told that the pick returned their mean there
+   (the "kriging believer"), which lowers the worth of its neighbourhood, so the batch spreads;
+3. the stop: when the predicted compromise (the minimum of the models' ``f``) meets every
+   target within its tolerance and the models' 95 % half-width there is within it too, or at
+   ``max_runs``.
+
+The acquisition is written here: the libraries that have batch expected improvement
+(BoTorch, Ax) need PyTorch, a dependency of several GB for a few dozen lines; scikit-learn,
+already used, provides the models.
+
+Reachability (:mod:`calibrate.reachability`) is judged from the same models after every
+round, so a study learns early when the targets lie outside what the box gives.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+
+from calibrate.errors import UserError
+
+N_MC = 128              # posterior draws per candidate for the expected improvement
+N_CANDIDATES = 1024     # Sobol candidates of the unit cube per pick
+
+
+@dataclass
+class AdaptiveResult:
+    """What :func:`calibrate_adaptive` found.
+
+    chosen : factor -> value (the predicted compromise, actual units).
+    n_runs : simulator calls made (never more than ``max_runs``).
+    history : one row per run: ``run``, ``round`` (0 = the space-filling start), the factors,
+        the responses and ``seed``.
+    predicted : response -> (mean, sd) of the models at ``chosen``.
+    rounds : one row per round: runs so far, the best predicted worst relative error (%),
+        its 95 % half-width, and whether the stopping rule held.
+    stopped : why the loop ended ("converged" or "max_runs").
+    reachability : :class:`calibrate.reachability.Reachability` from the final models.
+    models : response -> the fitted ``GaussianProcessRegressor`` (inputs in the unit cube).
+    """
+
+    chosen: dict[str, float]
+    n_runs: int
+    history: pd.DataFrame
+    predicted: dict[str, tuple[float, float]]
+    rounds: pd.DataFrame
+    stopped: str
+    reachability: object = None
+    models: dict = field(default_factory=dict, repr=False)
+    bounds: dict = field(default_factory=dict)
+    targets: dict = field(default_factory=dict)
+
+    def predict(self, X):
+        """Mean and sd (n, n_responses) of the final models at actual-unit points ``X``."""
+        lo, hi = _box(self.bounds)
+        U = (np.atleast_2d(np.asarray(X, float)) - lo) / (hi - lo)
+        out = [m.predict(U, return_std=True) for m in self.models.values()]
+        return np.column_stack([o[0] for o in out]), np.column_stack([o[1] for o in out])
+
+
+def _box(bounds):
+    lo = np.array([float(b[0]) for b in bounds.values()])
+    hi = np.array([float(b[1]) for b in bounds.values()])
+    return lo, hi
+
+
+def _targets(targets: dict) -> dict[str, tuple[float, float | None, int | None]]:
+    out = {}
+    for name, t in targets.items():
+        if np.ndim(t) == 0:
+            t = (float(t), None, None)
+        t = tuple(t)
+        if len(t) != 3:
+            raise UserError(f"target '{name}': give MEAN or (MEAN, SD, N), got {t!r}")
+        mean = float(t[0])
+        if not math.isfinite(mean) or mean == 0:
+            raise UserError(f"target '{name}': the mean {mean!r} must be finite and nonzero "
+                            "(relative errors)")
+        out[name] = (mean, None if t[1] is None else float(t[1]), None if t[2] is None else int(t[2]))
+    return out
+
+
+def _fit(U: np.ndarray, y: np.ndarray, seed: int, kernel=None):
+    """One GP on unit-cube inputs; ``kernel`` given: its hyperparameters are kept (no
+    optimisation), as the kriging believer's refits need."""
+    from sklearn.gaussian_process import GaussianProcessRegressor
+    from sklearn.gaussian_process.kernels import ConstantKernel, Matern, WhiteKernel
+
+    if kernel is None:
+        k = U.shape[1]
+        kernel = (ConstantKernel(1.0, (1e-3, 1e3))
+                  * Matern(length_scale=np.full(k, 0.5), length_scale_bounds=(5e-2, 2e1), nu=2.5)
+                  + WhiteKernel(0.05, (1e-6, 1.0)))
+        gp = GaussianProcessRegressor(kernel=kernel, normalize_y=True, n_restarts_optimizer=3,
+                                      random_state=seed)
+    else:
+        gp = GaussianProcessRegressor(kernel=kernel, normalize_y=True, optimizer=None)
+    import warnings
+
+    from sklearn.exceptions import ConvergenceWarning
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ConvergenceWarning)
+        return gp.fit(U, y)
+
+
+def _worst_rel(mu: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """max_i |mu_i - t_i| / |t_i| over the last axis."""
+    return np.max(np.abs(mu - t) / np.abs(t), axis=-1)
+
+
+class _Models:
+    """The GPs of every response, with the vectorised objective and its expected improvement."""
+
+    def __init__(self, gps, t, z):
+        self.gps, self.t, self.z = gps, t, z
+
+    def mean_sd(self, U):
+        out = [g.predict(U, return_std=True) for g in self.gps]
+        return np.column_stack([o[0] for o in out]), np.column_stack([o[1] for o in out])
+
+    def f(self, U):
+        return _worst_rel(self.mean_sd(U)[0], self.t)
+
+    def ei(self, U, f_best):
+        mu, sd = self.mean_sd(U)
+        # draws (n_mc, n, m) of every response, the same normal draws for every candidate
+        Y = mu[None] + sd[None] * self.z[:, None, :]
+        return np.maximum(f_best - _worst_rel(Y, self.t), 0.0).mean(axis=0)
+
+
+def _refine(fun, U0: np.ndarray, k: int = 4) -> np.ndarray:
+    """L-BFGS-B from the ``k`` best of ``U0`` on a scalar function of the unit cube."""
+    from scipy.optimize import minimize
+
+    v = fun(U0)
+    best = []
+    for i in np.argsort(v)[:k]:
+        r = minimize(lambda u: float(fun(u[None, :])[0]), U0[i], method="L-BFGS-B",
+                     bounds=[(0.0, 1.0)] * U0.shape[1], options={"maxiter": 100})
+        best.append(np.clip(r.x, 0.0, 1.0))
+    return np.array(best)
+
+
+def calibrate_adaptive(simulate, bounds: dict[str, tuple[float, float]], targets: dict,
+                       max_runs: int = 12, batch: int = 2, seed: int = 0,
+                       initial: int | None = None, tolerance_pct: float = 3.0,
+                       run_batch=None, history: pd.DataFrame | None = None) -> AdaptiveResult:
+    """Calibrate ``simulate`` against ``targets`` in at most ``max_runs`` runs (module doc).
+
+    simulate : ``simulate(params: dict, seed: int) -> dict`` of responses; called once per run.
+    bounds : factor -> (low, high), the units ``simulate`` takes.
+    targets : response -> lab ``(mean, sd, n)`` (or a mean alone).
+    batch : points per round (one per worker).
+    initial : runs of the space-filling start (default ``2 * factors + 2``, at most
+        ``max_runs - batch``).
+    tolerance_pct : the stop: every target met within this relative error by the models'
+        compromise, and their 95 % half-width there within it too.
+    run_batch : optional ``run_batch([(params, seed), ...]) -> [responses, ...]`` replacing
+        the serial loop (a parallel runner, or a results store that resumes).
+    history : runs already made (the layout of :attr:`AdaptiveResult.history`): the sequence
+        goes on from them without repeating one (a resumed study).
+    """
+    names = list(bounds)
+    if not names:
+        raise UserError("adaptive: no factor to calibrate (bounds is empty)")
+    for f, b in bounds.items():
+        lo_, hi_ = (float(v) for v in b)
+        if not (math.isfinite(lo_) and math.isfinite(hi_) and lo_ < hi_):
+            raise UserError(f"adaptive: bounds of '{f}': give LOW < HIGH, finite; got {b!r}")
+    tg = _targets(targets)
+    if not tg:
+        raise UserError("adaptive: no target to calibrate against")
+    d = len(names)
+    if not (isinstance(batch, (int, np.integer)) and batch >= 1):
+        raise UserError(f"adaptive: batch {batch!r}: give an integer >= 1")
+    if initial is None:
+        initial = max(d + 1, min(2 * d + 2, max_runs - batch))
+    if not (isinstance(initial, (int, np.integer)) and initial >= d + 1):
+        raise UserError(f"adaptive: initial {initial!r}: give at least factors + 1 = {d + 1} runs")
+    if not (isinstance(max_runs, (int, np.integer)) and max_runs >= initial):
+        raise UserError(f"adaptive: max_runs {max_runs!r} must be >= initial ({initial})")
+    if not (math.isfinite(tolerance_pct) and tolerance_pct > 0):
+        raise UserError(f"adaptive: tolerance_pct {tolerance_pct!r}: give a number > 0")
+    lo, hi = _box(bounds)
+    resp = list(tg)
+    t = np.array([tg[r][0] for r in resp])
+    tol = tolerance_pct / 100.0
+    ss = np.random.SeedSequence(int(seed))
+    run_seeds = [int(c.generate_state(1)[0]) for c in ss.spawn(int(max_runs))]
+    rng_design = int(np.random.SeedSequence([int(seed), 1]).generate_state(1)[0])
+    z = np.random.default_rng([int(seed), 2]).standard_normal((N_MC, len(resp)))
+
+    rows = [] if history is None or history.empty else history.to_dict("records")
+
+    def run(points, rnd):
+        jobs = []
+        for x in points:
+            k = len(rows) + len(jobs)
+            jobs.append(({f: float(v) for f, v in zip(names, x)}, run_seeds[k]))
+        if run_batch is not None:
+            results = list(run_batch(jobs))
+        else:
+            results = [simulate(p, s) for p, s in jobs]
+        if len(results) != len(jobs):
+            raise UserError(f"adaptive: the runner returned {len(results)} results for {len(jobs)} runs")
+        for (p, s), res in zip(jobs, results):
+            miss = [r for r in resp if r not in res]
+            if miss:
+                raise UserError(f"adaptive: the simulator gave no response '{miss[0]}'; it gave "
+                                f"{', '.join(res) or 'none'}")
+            rows.append({"run": len(rows), "round": rnd, **p,
+                         **{r: float(res[r]) for r in resp}, "seed": s})
+
+    from scipy.stats import qmc
+
+    if len(rows) < initial:
+        U0 = qmc.LatinHypercube(d=d, seed=rng_design, optimization="random-cd").random(initial)
+        run(lo + U0[len(rows):] * (hi - lo), 0)
+    log = []
+    stopped = "max_runs"
+    rnd = max(int(r["round"]) for r in rows)
+    cand_sobol = qmc.Sobol(d=d, scramble=True, seed=rng_design).random(N_CANDIDATES)
+    while True:
+        H = pd.DataFrame(rows)
+        U = (H[names].to_numpy(float) - lo) / (hi - lo)
+        gps = [_fit(U, H[r].to_numpy(float), int(seed)) for r in resp]
+        models = _Models(gps, t, z)
+        Uc = _refine(models.f, np.vstack([cand_sobol, U]))
+        fc = models.f(Uc)
+        u_best = Uc[int(np.argmin(fc))]
+        mu, sd = models.mean_sd(u_best[None, :])
+        err = np.abs(mu[0] - t) / np.abs(t)
+        half = 1.96 * sd[0] / np.abs(t)
+        ok = bool(np.all(err <= tol) and np.all(half <= tol))
+        log.append({"round": rnd, "runs": len(rows), "best_predicted_error_pct": 100 * float(err.max()),
+                    "half_width_pct": 100 * float(half.max()), "converged": ok})
+        if ok:
+            stopped = "converged"
+            break
+        left = max_runs - len(rows)
+        if left <= 0:
+            break
+        # a batch by expected improvement with the kriging believer
+        rnd += 1
+        picks = []
+        Ub, gp_b = U.copy(), gps
+        yb = {r: H[r].to_numpy(float) for r in resp}
+        for _ in range(min(batch, left)):
+            mb = _Models(gp_b, t, z)
+            f_best = float(mb.f(Ub).min())
+            cands = np.vstack([cand_sobol, Uc, U])
+            e = mb.ei(cands, f_best)
+            u = cands[int(np.argmax(e))]
+            picks.append(u)
+            m_u = mb.mean_sd(u[None, :])[0][0]
+            Ub = np.vstack([Ub, u])
+            for j, r in enumerate(resp):
+                yb[r] = np.append(yb[r], m_u[j])
+            gp_b = [_fit(Ub, yb[r], int(seed), kernel=g.kernel_) for r, g in zip(resp, gps)]
+        run(lo + np.array(picks) * (hi - lo), rnd)
+
+    from calibrate.reachability import assess
+
+    def predict_actual(X):
+        return models.mean_sd((np.atleast_2d(X) - lo) / (hi - lo))[0]
+
+    reach = assess(predict_actual, names, dict(bounds), {r: tg[r][0] for r in resp},
+                   {r: max(tg[r][1] or 0.0, tol * abs(tg[r][0])) for r in resp},
+                   responses=resp, data=pd.DataFrame(rows), seed=int(seed))
+    chosen = {f: float(v) for f, v in zip(names, lo + u_best * (hi - lo))}
+    return AdaptiveResult(chosen=chosen, n_runs=len(rows), history=pd.DataFrame(rows),
+                          predicted={r: (float(mu[0, j]), float(sd[0, j])) for j, r in enumerate(resp)},
+                          rounds=pd.DataFrame(log), stopped=stopped, reachability=reach,
+                          models=dict(zip(resp, gps)), bounds=dict(bounds),
+                          targets={r: tg[r] for r in resp})

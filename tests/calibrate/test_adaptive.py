@@ -1,0 +1,118 @@
+"""Adaptive calibration (calibrate.adaptive): a GP-guided sequence on known functions."""
+import numpy as np
+import pandas as pd
+import pytest
+
+from calibrate.adaptive import calibrate_adaptive
+from calibrate.errors import UserError
+
+BOUNDS = {"X7": (0.1, 0.3), "X8": (0.01, 0.09)}
+TARGETS = {"repose": (34.70, 0.49, 10), "accumulation": (29.05, 0.32, 10)}
+
+
+def linear(noise=0.0):
+    """Both targets met at X7 = 0.2, X8 = 0.05 only."""
+    calls = []
+
+    def simulate(p, seed):
+        calls.append((dict(p), seed))
+        rng = np.random.default_rng(seed)
+        a, b = p["X7"] - 0.2, p["X8"] - 0.05
+        return {"repose": 34.70 + 40 * a + 50 * b + noise * rng.standard_normal(),
+                "accumulation": 29.05 + 10 * a + 120 * b + noise * rng.standard_normal()}
+    simulate.calls = calls
+    return simulate
+
+
+def test_finds_the_optimum_and_stops_when_the_models_agree():
+    sim = linear()
+    res = calibrate_adaptive(sim, BOUNDS, TARGETS, max_runs=16, batch=2, seed=0)
+    assert res.stopped == "converged" and res.n_runs < 16
+    assert res.chosen["X7"] == pytest.approx(0.2, abs=0.01)
+    assert res.chosen["X8"] == pytest.approx(0.05, abs=0.004)
+    assert len(sim.calls) == res.n_runs == len(res.history)
+    assert res.reachability.flags == {"repose": True, "accumulation": True, "all": True}
+    r = res.rounds
+    assert list(r.columns) == ["round", "runs", "best_predicted_error_pct", "half_width_pct",
+                               "converged"] and bool(r["converged"].iloc[-1])
+    assert set(res.history.columns) == {"run", "round", "X7", "X8", "repose", "accumulation", "seed"}
+    assert (res.history["round"] == 0).sum() == 6            # the space-filling start: 2 d + 2
+    assert res.history["seed"].nunique() == res.n_runs       # a new seed per run
+
+
+def test_never_more_than_max_runs_and_the_same_seed_gives_the_same_runs():
+    a = calibrate_adaptive(linear(noise=1.0), BOUNDS, TARGETS, max_runs=9, batch=2, seed=3)
+    b = calibrate_adaptive(linear(noise=1.0), BOUNDS, TARGETS, max_runs=9, batch=2, seed=3)
+    assert a.n_runs <= 9 and a.stopped in ("max_runs", "converged")
+    pd.testing.assert_frame_equal(a.history, b.history)
+    assert a.chosen == b.chosen
+    c = calibrate_adaptive(linear(noise=1.0), BOUNDS, TARGETS, max_runs=9, batch=2, seed=4)
+    assert not c.history[["X7", "X8"]].equals(a.history[["X7", "X8"]])
+
+
+def test_a_resumed_sequence_repeats_no_run():
+    full = calibrate_adaptive(linear(noise=1.0), BOUNDS, TARGETS, max_runs=10, batch=2, seed=1)
+    part = full.history.iloc[:8]             # as if the study was killed after 8 runs
+    sim = linear(noise=1.0)
+    resumed = calibrate_adaptive(sim, BOUNDS, TARGETS, max_runs=10, batch=2, seed=1,
+                                 history=part)
+    assert len(sim.calls) == full.n_runs - 8
+    pd.testing.assert_frame_equal(resumed.history, full.history)
+    assert resumed.chosen == full.chosen
+
+
+def test_an_unreachable_target_is_said():
+    def sim(p, seed):
+        return {"repose": 40 + 10 * p["X7"], "accumulation": 20 + 20 * p["X8"]}
+    res = calibrate_adaptive(sim, BOUNDS, TARGETS, max_runs=8, batch=2, seed=0)
+    assert res.stopped == "max_runs" and res.n_runs == 8
+    assert res.reachability.flags["all"] is False
+    assert any("repose" in w and "not reachable" in w for w in res.reachability.warnings)
+
+
+def test_a_parallel_runner_replaces_the_loop():
+    sim = linear()
+    batches = []
+
+    def run_batch(jobs):
+        batches.append(len(jobs))
+        return [sim(p, s) for p, s in jobs]
+    res = calibrate_adaptive(None, BOUNDS, TARGETS, max_runs=10, batch=2, seed=0,
+                             run_batch=run_batch)
+    assert batches[0] == 6 and all(b <= 2 for b in batches[1:]) and sum(batches) == res.n_runs
+
+
+def test_bad_input():
+    with pytest.raises(UserError, match="bounds of 'X7'"):
+        calibrate_adaptive(linear(), {"X7": (0.3, 0.1)}, TARGETS)
+    with pytest.raises(UserError, match="max_runs"):
+        calibrate_adaptive(linear(), BOUNDS, TARGETS, max_runs=2)
+    with pytest.raises(UserError, match="nonzero"):
+        calibrate_adaptive(linear(), BOUNDS, {"repose": 0.0})
+
+    def bad(p, s):
+        return {"repose": 1.0}
+    with pytest.raises(UserError, match="no response 'accumulation'"):
+        calibrate_adaptive(bad, BOUNDS, TARGETS)
+
+
+def test_the_adaptive_stage_in_a_study_file():
+    from pathlib import Path
+
+    import yaml
+
+    from calibrate.study import StudyError, loads_study
+
+    path = Path(__file__).resolve().parents[2] / "studies" / "drop_restitution_adaptive.yaml"
+    doc = yaml.safe_load(path.read_text())
+    study = loads_study(yaml.safe_dump(doc), path)
+    st = study.stages.adaptive
+    assert (st.initial, st.batch, st.max_runs, st.factors) == (6, 2, 12, ("e_sw", "mu_sw"))
+    assert study.stages.enabled() == ["adaptive", "verification"]
+    doc["stages"]["response_surface"] = {"design": "ccd", "factors": ["e_sw", "mu_sw"]}
+    with pytest.raises(StudyError, match="replaces stage response_surface"):
+        loads_study(yaml.safe_dump(doc), path)
+    del doc["stages"]["response_surface"]
+    doc["stages"]["adaptive"]["max_runs"] = 2
+    with pytest.raises(StudyError, match="stages.adaptive.max_runs"):
+        loads_study(yaml.safe_dump(doc), path)
