@@ -410,7 +410,10 @@ def _pipeline(study, out, clock, runner, ref, store, prog):
                            fixed, out.tables["response_surface"],
                            targets={o.response: o.target for o in objs if o.sense == "target"})
             out.warnings += _point_warnings(study, out, fs)
-            if reach is not None and not reach.all and op.on_unreachable == "stop":
+            if reach is not None and not reach.all and op.on_unreachable == "extend":
+                reach = _extend(study, out, runner, ref, store, prog, reach, objs, fs, resp,
+                                fixed, op, kind)
+            if reach is not None and not reach.all and op.on_unreachable in ("stop", "extend"):
                 _stop_unreachable(out, prog, reach, "surrogate", "optimisation")
 
     # ---------------------------------------------------------------- verification
@@ -469,7 +472,7 @@ def _adaptive(study, out, runner, ref, store, prog):
 
     st = study.stages.adaptive
     names = [p.name for p in study.parameters]
-    bounds = {f: study.parameter(f).range for f in st.factors}
+    bounds = {f: tuple((st.ranges or {}).get(f, study.parameter(f).range)) for f in st.factors}
     targets = {r: (m.mean, m.sd, m.n) for r, m in study.measurements.items()
                if r in study.responses}
     old = store.plan("adaptive") or {}
@@ -527,6 +530,134 @@ def _adaptive(study, out, runner, ref, store, prog):
                                 f"({lo:.4g}..{hi:.4g}): the optimum may lie beyond it")
     if not reach.all and st.on_unreachable == "stop":
         _stop_unreachable(out, prog, reach, "Gaussian processes", "adaptive")
+
+
+def _point_specs(study, stage, points):
+    """Run specs of given points (parameter name -> value, units typed; the others held)."""
+    from calibrate.study import RunSpec, derive_seed, run_key
+
+    names = [p.name for p in study.parameters]
+    specs = []
+    for i, pt in enumerate(points):
+        values = {n: study.parameter(n).hold for n in names}
+        values.update({k: float(v) for k, v in pt.items()})
+        params = study.lab_params(values)
+        seed = derive_seed(study.seed, stage, i, 0)
+        specs.append(RunSpec(stage, i, 0, seed, params, values, run_key(stage, params, 0, seed),
+                             tuple(study.responses)))
+    return specs
+
+
+def _run_points(study, stage, points, runner, ref, store, prog, out):
+    specs = _point_specs(study, stage, points)
+    res = runner.run(specs, ref, store, master_seed=study.seed, on_failure=study.on_failure,
+                     progress=prog)
+    out.failures[stage] = res.failures()
+    _check_builds(store, out, prog)
+    df = res.ok_table()
+    if df.empty:
+        raise UserError(f"stage {stage}: every run failed")
+    out.tables[stage] = df
+    return df
+
+
+def _extend(study, out, runner, ref, store, prog, reach, objs, fs, resp, fixed, op, kind):
+    """on_unreachable: extend.  From the point best for all targets at once, a path down the
+    gradient of the surrogate's worst scaled error (max |y_i - t_i| / tol_i) in coded units,
+    within the study's limits; a rotatable central composite around the path's best run; the
+    quadratic (and GP) refitted there, NSGA-II over it and the reachability judged again."""
+    from calibrate.analysis import analyze_table
+    from calibrate.design import ccd_alpha, central_composite
+    from calibrate.objectives import fit_surrogate
+    from calibrate.optimize import optimize
+    from calibrate.reachability import default_tolerance
+
+    ex = op.extend
+    free = [f for f in fs if f not in fixed]
+    rsm = out.surrogates["quadratic"]
+    centre = dict(zip(fs, map(float, rsm.center_)))
+    half = dict(zip(fs, map(float, rsm.half_range_)))
+    limits = {f: tuple(ex["limits"].get(f, study.parameter(f).range)) for f in free}
+    targets = {o.response: o.target for o in objs if o.sense == "target"}
+    tol = {r: default_tolerance(t, getattr(study.measurements.get(r), "sd", None))
+           for r, t in targets.items()}
+    so = out.optimisation.surrogate
+    ridx = [so.responses.index(r) for r in targets]
+    tv = np.array(list(targets.values()))
+    tl = np.array([tol[r] for r in targets])
+
+    def full(u):                       # coded free coordinates -> actual, all factors
+        x = {f: fixed.get(f, centre[f]) for f in fs}
+        for f, v in zip(free, u):
+            x[f] = centre[f] + v * half[f]
+        return np.array([[x[f] for f in fs]])
+
+    def score(u):
+        y = so.predict(full(u))[0]
+        return float(np.max(np.abs(y[ridx] - tv) / tl))
+
+    u0 = np.array([(reach.joint_point[f] - centre[f]) / half[f] for f in free])
+    eps = 1e-3
+    grad = np.array([(score(u0 + eps * e) - score(u0 - eps * e)) / (2 * eps)
+                     for e in np.eye(len(free))])
+    if not np.linalg.norm(grad) > 0:
+        out.notes.append("extension: the surrogate's worst error is flat at the best point; "
+                         "no direction to extend in")
+        return reach
+    d = -grad / np.linalg.norm(grad)
+    path = []
+    for k in range(1, ex["steps"] + 1):
+        u = u0 + k * ex["step"] * d
+        pt = {f: float(np.clip(centre[f] + v * half[f], *limits[f])) for f, v in zip(free, u)}
+        if not path or any(abs(pt[f] - path[-1][f]) > 1e-12 for f in free):
+            path.append(pt)
+    prog.message("extension: a path of " + str(len(path)) + " runs toward the targets from "
+                 + ", ".join(f"{f} = {reach.joint_point[f]:.4g}" for f in free))
+    dp = _run_points(study, "extend_path", [{**fixed, **p} for p in path], runner, ref, store,
+                     prog, out)
+    obs = np.max(np.abs(dp[list(targets)].to_numpy(float) - tv) / tl, axis=1)
+    best = dp.iloc[int(np.argmin(obs))]
+    alpha = ccd_alpha(len(free), "rotatable") if len(free) >= 2 else 1.0
+    ranges = {}
+    for f in free:
+        lo, hi = limits[f]
+        h = min(half[f], (hi - lo) / (2 * alpha))
+        c = float(np.clip(float(best[f]), lo + alpha * h, hi - alpha * h))
+        ranges[f] = (c - h, c + h)
+    if len(free) < 2:
+        raise UserError("optimisation.on_unreachable: extend needs two or more free factors "
+                        "(a central composite)")
+    design = central_composite(ranges, alpha="rotatable", center=ex["center"])
+    pts = [{**fixed, **{f: float(r[f]) for f in free}} for _, r in design.iterrows()]
+    df = _run_points(study, "extend_surface", pts, runner, ref, store, prog, out)
+    out.tables["response_surface_first"] = out.tables["response_surface"]
+    out.reachability["response_surface_first"] = reach
+    out.tables["response_surface"] = df
+    model = "reduced" if study.stages.surrogate.model == "reduced" else "quadratic"
+    res, rsm_new = analyze_table(df, free, resp, model=model, surrogate="gp",
+                                 where="extension: ", seed=study.stage_seed("surrogate") % (2 ** 31))
+    out.analysis["response_surface"] = res
+    out.surrogates["quadratic"] = rsm_new
+    out.surrogates["gp"] = fit_surrogate(df, free, resp, surrogate="gp",
+                                         seed=study.stage_seed("surrogate") % (2 ** 31))
+    out.rsm_factors = free
+    box = {f: (ranges[f][0] - (alpha - 1) * (ranges[f][1] - ranges[f][0]) / 2,
+               ranges[f][1] + (alpha - 1) * (ranges[f][1] - ranges[f][0]) / 2) for f in free}
+    out.optimisation = optimize(out.surrogates[kind], free, resp, objs, box,
+                                pop=op.population, gen=op.generations, seed=op.seed,
+                                choose=op.compromise, weights=op.weights)
+    ch = out.optimisation.chosen
+    out.verified_points = [{f: float(ch[f]) for f in free}]
+    out.notes.append("extension: the targets were out of reach of the first response surface; "
+                     f"a path of {len(dp)} runs and a central composite of {len(df)} runs "
+                     "around its best run ("
+                     + ", ".join(f"{f} {a:.4g}..{b:.4g}" for f, (a, b) in ranges.items())
+                     + ") gave the surface the optimum comes from")
+    new = _reach(study, out, prog, "response_surface", out.optimisation.surrogate.predict, free,
+                 resp, box, {}, df, targets=targets)
+    out.warnings = [w for w in out.warnings if not w.startswith("the chosen ")]
+    out.warnings += _point_warnings(study, out, free)
+    return new
 
 
 def _stop_unreachable(out, prog, reach, models: str, stage: str) -> None:
@@ -651,14 +782,19 @@ def write_study_report(study, out: StudyOutcome):
                             tables=[Table("Parameters", par), Table("Lab measurements", meas)]))
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        for stage in ("screening", "steepest_ascent", "response_surface", "verification"):
+        for stage in ("screening", "steepest_ascent", "response_surface_first", "extend_path",
+                      "response_surface", "verification"):
             df = out.tables.get(stage)
             if df is None:
                 continue
             cols = [c for c in df.columns if c in ("row", "replicate", "run_id")] + \
                    [p.name for p in study.parameters if p.name in df.columns] + \
                    [r for r in study.responses if r in df.columns]
-            sec = Section(stage.replace("_", " ").capitalize(),
+            titles = {"response_surface_first": "Response surface before the extension",
+                      "extend_path": "Extension path (toward the targets)"}
+            if stage == "response_surface" and "response_surface_first" in out.tables:
+                titles["response_surface"] = "Response surface (after the extension)"
+            sec = Section(titles.get(stage, stage.replace("_", " ").capitalize()),
                           tables=[Table(f"{stage} runs (successful)", df[cols])])
             fails = out.failures.get(stage) or []
             if fails:

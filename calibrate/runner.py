@@ -504,7 +504,9 @@ def main(argv=None) -> int:
                                  description="Run the lab-test runs of one stage of a study whose "
                                              "design the study fixes; resumes from the store.")
     ap.add_argument("study", metavar="STUDY.yaml")
-    ap.add_argument("stage", choices=DESIGN_STAGES)
+    ap.add_argument("stage", choices=[s for s in DESIGN_STAGES if s != "adaptive"],
+                    help="a stage whose design the study fixes (the adaptive stage chooses its "
+                         "runs as it goes: run it with calibrate run)")
     g = ap.add_mutually_exclusive_group()
     g.add_argument("--workers", type=int, help="local worker processes")
     g.add_argument("--scheduler", help="Dask scheduler address (tcp://HOST:PORT)")

@@ -101,9 +101,14 @@ The schema, annotated (``calibrate check FILE`` validates a file and prints a su
         bounds: {e_sw: [0.35, 0.55]}   # default: the response-surface ranges; one value
                                        #   holds the factor there ({F: 5.0e6})
         allow_extrapolation: false
-        on_unreachable: stop     # stop (default) | continue: when the surrogate says the
-                                 #   targets cannot be met together inside the bounds
-                                 #   (tolerance: each measurement's sd, else 1 % of it)
+        on_unreachable: stop     # stop (default) | continue | extend: when the surrogate
+                                 #   says the targets cannot be met together inside the
+                                 #   bounds (tolerance: each measurement's sd, else 1 %)
+        extend:                  # with extend: a steepest-descent path of the worst error
+          limits: {e_sw: [0.2, 0.8]}   #   from the best point, within these limits, then a
+          steps: 4                     #   central composite (center runs) around its best
+          step: 1.0                    #   step (coded units of the response surface)
+          center: 3
       verification:
         replicates: 5            # DEM re-runs at the chosen point (new seeds), >= 2
         alpha: 0.05
@@ -628,6 +633,7 @@ class OptimisationStage:
     bounds: dict | None
     allow_extrapolation: bool = False
     on_unreachable: str = "stop"
+    extend: dict | None = None      # on_unreachable: extend -> limits, steps, step, center
     name: str = "optimisation"
 
 
@@ -659,6 +665,7 @@ class AdaptiveStage:
     max_runs: int
     tolerance_pct: float
     on_unreachable: str = "stop"
+    ranges: dict | None = None       # factor -> (low, high), units typed; default low..high
     data: None = None
     replicates: int = 1
     name: str = "adaptive"
@@ -871,11 +878,11 @@ _STAGE_KEYS = {
     "response_surface": {"skip": "", "design": "", "factors": "", "alpha": "", "center": "",
                          "ranges": "", "replicates": "", "data": ""},
     "adaptive": {"skip": "", "factors": "", "initial": "", "batch": "", "max_runs": "",
-                 "tolerance_pct": "", "on_unreachable": ""},
+                 "tolerance_pct": "", "on_unreachable": "", "ranges": ""},
     "surrogate": {"skip": "", "kind": "", "model": "", "responses": ""},
     "optimisation": {"skip": "", "objectives": "", "population": "", "generations": "",
                      "seed": "", "compromise": "", "weights": "", "bounds": "",
-                     "allow_extrapolation": "", "on_unreachable": ""},
+                     "allow_extrapolation": "", "on_unreachable": "", "extend": ""},
     "verification": {"skip": "", "replicates": "", "alpha": "", "test": "", "points": "",
                      "params": "", "responses": "", "data": "", "tolerance_pct": ""},
 }
@@ -1569,9 +1576,26 @@ def _stages(rd, raw, parameters, responses, measurements, replicates, seed, file
             allow = rd.boolean(f"{path}.allow_extrapolation", s["allow_extrapolation"]) \
                 if "allow_extrapolation" in s else False
             on_unreach = rd.text(f"{path}.on_unreachable", s.get("on_unreachable", "stop"),
-                                 ("stop", "continue"))
+                                 ("stop", "continue", "extend"))
+            extend = None
+            if on_unreach == "extend":
+                if "extend" not in s:
+                    raise rd.error(path, "on_unreachable: extend needs the limits the extension "
+                                   "may reach (key extend)", "extend: {limits: {name: [low, "
+                                   "high]}, steps: 4, step: 1.0, center: 3}")
+                em = rd.mapping(f"{path}.extend", s["extend"],
+                                {"limits": "", "steps": "", "step": "", "center": ""},
+                                required=("limits",))
+                extend = {"limits": ranges_map(f"{path}.extend.limits", em["limits"], None),
+                          "steps": rd.integer(f"{path}.extend.steps", em.get("steps", 4), 1, 20),
+                          "step": rd.number(f"{path}.extend.step", em.get("step", 1.0), 0.0, 5.0,
+                                            True),
+                          "center": rd.integer(f"{path}.extend.center", em.get("center", 3), 1, 20)}
+            elif "extend" in s:
+                raise rd.error(f"{path}.extend", "extend goes with on_unreachable: extend",
+                               "leave extend out, or on_unreachable: extend")
             out["optimisation"] = OptimisationStage(tuple(objs), pop, gen, oseed, compromise,
-                                                    weights, bounds, allow, on_unreach)
+                                                    weights, bounds, allow, on_unreach, extend)
 
     # -------------------------------------------------------------- adaptive
     if "adaptive" in st:
@@ -1601,7 +1625,9 @@ def _stages(rd, raw, parameters, responses, measurements, replicates, seed, file
                             True, True)
             on_unreach = rd.text(f"{path}.on_unreachable", s.get("on_unreachable", "stop"),
                                  ("stop", "continue"))
-            out["adaptive"] = AdaptiveStage(tuple(fs), initial, batch, max_runs, tol, on_unreach)
+            rg = ranges_map(f"{path}.ranges", s["ranges"], fs) if "ranges" in s else None
+            out["adaptive"] = AdaptiveStage(tuple(fs), initial, batch, max_runs, tol, on_unreach,
+                                            rg)
 
     # -------------------------------------------------------------- verification
     if "verification" in st:

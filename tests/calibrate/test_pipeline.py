@@ -373,3 +373,33 @@ def test_the_adaptive_stage_verifies_resumes_and_reports(tmp_path, warm):
     with ResultStore(tmp_path / "out", mode="r") as store:
         back = store.read("adaptive", lost.key, arrays=False)
     assert back.responses == lost.responses and back.finished > lost.finished
+
+
+def test_extend_walks_to_an_unreachable_target_and_verifies_there(tmp_path, warm):
+    # restitution 0.80 lies beyond e_sw 0.35..0.60; the study lets the extension reach 0.95
+    path = _drop_study(tmp_path, measurements={"restitution": {"mean": 0.80, "sd": 0.02, "n": 10}})
+    doc = yaml.safe_load(path.read_text())
+    doc["stages"]["optimisation"]["on_unreachable"] = "extend"
+    doc["stages"]["optimisation"]["extend"] = {"limits": {"e_sw": [0.3, 0.95]}, "steps": 4}
+    path.write_text(yaml.safe_dump(doc, sort_keys=False))
+    out = run_study(load_study(path), progress="quiet")
+    first = out.reachability["response_surface_first"]
+    assert first.flags["restitution"] is False
+    assert out.reachability["response_surface"].flags == {"restitution": True, "all": True}
+    assert len(out.tables["extend_path"]) >= 2 and len(out.tables["response_surface"]) == 4 + 4 + 3
+    assert out.tables["response_surface"]["e_sw"].max() > 0.7
+    assert out.stopped is None and out.verification[0].passed
+    assert out.verification[0].table.loc["restitution", "mean"] == pytest.approx(0.80, rel=0.03)
+    summ = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summ["verified"] is True and summ["runs"]["extend_path"] == len(out.tables["extend_path"])
+    assert summ["chosen"]["e_sw"]["value"] > 0.7
+    html = (tmp_path / "out" / "report.html").read_text()
+    assert ">Extension path (toward the targets)</h2>" in html
+    assert ">Response surface before the extension</h2>" in html
+    # limits that do not reach far enough: extended once, still out of reach, stopped
+    doc["output"] = str(tmp_path / "out2")
+    doc["stages"]["optimisation"]["extend"] = {"limits": {"e_sw": [0.3, 0.7]}}
+    path.write_text(yaml.safe_dump(doc, sort_keys=False))
+    out = run_study(load_study(path), progress="quiet")
+    assert out.stopped and out.verification is None
+    assert out.reachability["response_surface"].flags["restitution"] is False

@@ -1,0 +1,44 @@
+# cottonseed_crush.yaml with the adaptive stage in place of its designs, surrogates and NSGA-II:
+# Gaussian processes choose the runs on D, E, H, then the same verification.
+#   calibrate run studies/cottonseed_crush_adaptive.yaml
+# The material, device, measurements and parameters are those of cottonseed_crush.yaml (see its notes).
+name: bare cotton seed, crushing force (Study A) (adaptive design)
+description: >
+  Study A's calibration of the parallel-bond normal and shear stiffness and the bond radius
+  against the single-seed crushing force at 2 mm (71.1 N).
+seed: 71
+output: results/cottonseed_crush_adaptive
+material:
+  name: bare cotton seed (Xinluzao 84)
+  length_mm: 9.32
+  width_mm: 5.00
+  thickness_mm: 4.57
+  density_kg_m3: 954
+  shear_modulus_mpa: 13.2
+  poisson: 0.19
+walls:
+  steel: {density_kg_m3: 7800, shear_modulus_mpa: 79000, poisson: 0.3}
+labtest:
+  name: compression
+  wall: steel
+  # a random close packing (397 elements, seeded per run) so that replicates differ as real
+  # seeds do; fcc (459 elements, closest to the source's 440) is deterministic: every
+  # replicate would give the same force and the t-test no spread
+  settings: {packing: random}
+  responses: [crushing_force]
+fidelity: {density_scaling: 100}
+measurements:
+  crushing_force: {mean: 71.1, sd: 3.0, n: 20}      # SPEC: mean of 20; the source gives no sd (3 N assumed)
+parameters:
+  - {name: D, description: bond normal stiffness per unit area, maps_to: bond_normal_stiffness, unit: N/m^3, low: 7.0e8, high: 1.4e9}
+  - {name: E, description: bond shear stiffness per unit area, maps_to: bond_shear_stiffness, unit: N/m^3, low: 5.0e8, high: 1.0e9}
+  - {name: H, description: bond (bonded-disk) radius, maps_to: bond_radius, unit: mm, low: 0.4, high: 0.8}
+fixed:
+  bond_normal_strength: "4.5 MPa"   # F: middle of Study A's range
+  bond_shear_strength: "3.0 MPa"    # G: middle of Study A's range
+stages:
+  adaptive: {initial: 8, batch: 2, max_runs: 16}
+  verification:
+    replicates: 5
+    alpha: 0.05
+    test: welch
