@@ -177,8 +177,9 @@ def calibrate_adaptive(simulate, bounds: dict[str, tuple[float, float]], targets
         compromise, and their 95 % half-width there within it too.
     run_batch : optional ``run_batch([(params, seed), ...]) -> [responses, ...]`` replacing
         the serial loop (a parallel runner, or a results store that resumes).
-    history : runs already made (the layout of :attr:`AdaptiveResult.history`): the sequence
-        goes on from them without repeating one (a resumed study).
+    history : runs already made (the layout of :attr:`AdaptiveResult.history`), e.g. of an
+        interrupted call: the sequence is replayed and each of them is reused where it comes
+        again, so none is repeated and the sequence is the uninterrupted one.
     """
     names = list(bounds)
     if not names:
@@ -210,19 +211,35 @@ def calibrate_adaptive(simulate, bounds: dict[str, tuple[float, float]], targets
     rng_design = int(np.random.SeedSequence([int(seed), 1]).generate_state(1)[0])
     z = np.random.default_rng([int(seed), 2]).standard_normal((N_MC, len(resp)))
 
-    rows = [] if history is None or history.empty else history.to_dict("records")
+    # runs made before (a resumed sequence): the sequence is replayed, and each run it asks
+    # for again is taken from here instead of being made
+    done = [] if history is None or history.empty else history.to_dict("records")
+    rows = []
 
     def run(points, rnd):
         jobs = []
         for x in points:
             k = len(rows) + len(jobs)
             jobs.append(({f: float(v) for f, v in zip(names, x)}, run_seeds[k]))
-        if run_batch is not None:
-            results = list(run_batch(jobs))
-        else:
-            results = [simulate(p, s) for p, s in jobs]
-        if len(results) != len(jobs):
-            raise UserError(f"adaptive: the runner returned {len(results)} results for {len(jobs)} runs")
+        results = [None] * len(jobs)
+        for i, (p, s) in enumerate(jobs):
+            k = len(rows) + i
+            if k < len(done):
+                old = done[k]
+                if int(old["seed"]) != s or any(not np.isclose(float(old[f]), p[f], rtol=1e-12,
+                                                               atol=0.0) for f in names):
+                    raise UserError(f"adaptive: run {k} of the history is not the run this "
+                                    "sequence makes there (another seed, bounds or targets); "
+                                    "start again without it")
+                results[i] = {r: old[r] for r in resp}
+        todo = [i for i, r in enumerate(results) if r is None]
+        if todo:
+            sub = [jobs[i] for i in todo]
+            got = list(run_batch(sub)) if run_batch is not None else [simulate(p, s) for p, s in sub]
+            if len(got) != len(sub):
+                raise UserError(f"adaptive: the runner returned {len(got)} results for {len(sub)} runs")
+            for i, g in zip(todo, got):
+                results[i] = g
         for (p, s), res in zip(jobs, results):
             miss = [r for r in resp if r not in res]
             if miss:
@@ -233,12 +250,11 @@ def calibrate_adaptive(simulate, bounds: dict[str, tuple[float, float]], targets
 
     from scipy.stats import qmc
 
-    if len(rows) < initial:
-        U0 = qmc.LatinHypercube(d=d, seed=rng_design, optimization="random-cd").random(initial)
-        run(lo + U0[len(rows):] * (hi - lo), 0)
+    U0 = qmc.LatinHypercube(d=d, seed=rng_design, optimization="random-cd").random(initial)
+    run(lo + U0 * (hi - lo), 0)
     log = []
     stopped = "max_runs"
-    rnd = max(int(r["round"]) for r in rows)
+    rnd = 0
     cand_sobol = qmc.Sobol(d=d, scramble=True, seed=rng_design).random(N_CANDIDATES)
     while True:
         H = pd.DataFrame(rows)

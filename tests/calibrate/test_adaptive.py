@@ -46,17 +46,17 @@ def test_never_more_than_max_runs_and_the_same_seed_gives_the_same_runs():
     assert a.n_runs <= 9 and a.stopped in ("max_runs", "converged")
     pd.testing.assert_frame_equal(a.history, b.history)
     assert a.chosen == b.chosen
-    c = calibrate_adaptive(linear(noise=1.0), BOUNDS, TARGETS, max_runs=9, batch=2, seed=4)
-    assert not c.history[["X7", "X8"]].equals(a.history[["X7", "X8"]])
+    c = calibrate_adaptive(linear(noise=1.0), BOUNDS, TARGETS, max_runs=6, batch=2, seed=4)
+    assert not c.history[["X7", "X8"]].equals(a.history[["X7", "X8"]].iloc[:6])
 
 
 def test_a_resumed_sequence_repeats_no_run():
-    full = calibrate_adaptive(linear(noise=1.0), BOUNDS, TARGETS, max_runs=10, batch=2, seed=1)
-    part = full.history.iloc[:8]             # as if the study was killed after 8 runs
+    full = calibrate_adaptive(linear(noise=1.0), BOUNDS, TARGETS, max_runs=9, batch=2, seed=1)
+    part = full.history.iloc[:7]             # as if the study was killed after 7 runs
     sim = linear(noise=1.0)
-    resumed = calibrate_adaptive(sim, BOUNDS, TARGETS, max_runs=10, batch=2, seed=1,
+    resumed = calibrate_adaptive(sim, BOUNDS, TARGETS, max_runs=9, batch=2, seed=1,
                                  history=part)
-    assert len(sim.calls) == full.n_runs - 8
+    assert len(sim.calls) == full.n_runs - 7
     pd.testing.assert_frame_equal(resumed.history, full.history)
     assert resumed.chosen == full.chosen
 
