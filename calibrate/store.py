@@ -413,9 +413,11 @@ class ResultStore:
             return []
         sets: dict[str, list[Path]] = {}
         for p in root.iterdir():
-            m = re.match(r"^.+-(\d{8}-\d{6}-\d+)$", p.name)
-            sets.setdefault(m.group(1) if m else p.name, []).append(p)
-        order = sorted(sets, key=lambda k: max(p.stat().st_mtime for p in sets[k]))
+            m = re.match(r"^.+-(\d{8}-\d{6})-(\d+)$", p.name)
+            # ordered by the time stamp in the name (a moved folder keeps its old mtime)
+            key = (m.group(1), int(m.group(2))) if m else ("", p.name)
+            sets.setdefault(key, []).append(p)
+        order = sorted(sets)
         removed = []
         for k in order[:max(0, len(order) - keep_last)]:
             for p in sets[k]:

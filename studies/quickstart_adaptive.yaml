@@ -50,7 +50,8 @@ fixed:
   friction_seed_wall: 0.50
   rolling_friction_seed_wall: 0.25
 stages:
-  adaptive: {initial: 6, batch: 2, max_runs: 10, on_unreachable: continue}
+  adaptive: {ranges: {X7: [0.1, 0.3], X8: [0.01, 0.09]}, initial: 6, batch: 2, max_runs: 10,
+             on_unreachable: continue}
   verification:
     replicates: 3
     alpha: 0.05

@@ -41,9 +41,9 @@ def test_finds_the_optimum_and_stops_when_the_models_agree():
 
 
 def test_never_more_than_max_runs_and_the_same_seed_gives_the_same_runs():
-    a = calibrate_adaptive(linear(noise=1.0), BOUNDS, TARGETS, max_runs=9, batch=2, seed=3)
-    b = calibrate_adaptive(linear(noise=1.0), BOUNDS, TARGETS, max_runs=9, batch=2, seed=3)
-    assert a.n_runs <= 9 and a.stopped in ("max_runs", "converged")
+    a = calibrate_adaptive(linear(noise=1.0), BOUNDS, TARGETS, max_runs=8, batch=2, seed=3)
+    b = calibrate_adaptive(linear(noise=1.0), BOUNDS, TARGETS, max_runs=8, batch=2, seed=3)
+    assert a.n_runs <= 8 and a.stopped in ("max_runs", "converged")
     pd.testing.assert_frame_equal(a.history, b.history)
     assert a.chosen == b.chosen
     c = calibrate_adaptive(linear(noise=1.0), BOUNDS, TARGETS, max_runs=6, batch=2, seed=4)

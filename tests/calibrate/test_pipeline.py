@@ -252,31 +252,52 @@ def test_an_unreachable_target_stops_before_verification(tmp_path, warm, capsys)
     assert summ["verification"][0]["relative_error_pct"] > 3
 
 
-def test_fresh_keeps_one_set_of_discarded_runs_and_the_old_report_is_marked_stale(tmp_path, warm):
+@pytest.fixture(scope="module")
+def drop_done(tmp_path_factory, warm):
+    """The example drop study run once (1 worker); tests take copies of its output."""
+    tmp = tmp_path_factory.mktemp("drop_done")
+    path = _drop_study(tmp)
+    run_study(load_study(path), progress="quiet")
+    return tmp
+
+
+def _copy_of(drop_done, tmp_path):
+    import shutil
+
+    shutil.copytree(drop_done / "out", tmp_path / "out")
+    doc = yaml.safe_load((drop_done / "s.yaml").read_text())
+    doc["output"] = str(tmp_path / "out")
+    path = tmp_path / "s.yaml"
+    path.write_text(yaml.safe_dump(doc, sort_keys=False))
+    return load_study(path)
+
+
+def test_fresh_keeps_one_set_of_discarded_runs_and_the_old_report_is_marked_stale(
+        drop_done, tmp_path):
     from calibrate.pipeline import mark_report_stale
 
-    path = _drop_study(tmp_path)
-    study = load_study(path)
-    run_study(study, progress="quiet")
-    html = (tmp_path / "out" / "report.html").read_text()
-    assert "STALE" not in html
-    mark_report_stale(tmp_path / "out")
-    assert "STALE: a new run of this study started" in (tmp_path / "out" / "report.html").read_text()
-    assert (tmp_path / "out" / "report.md").read_text().startswith("> **STALE**")
+    study = _copy_of(drop_done, tmp_path)
+    out = tmp_path / "out"
+    assert "STALE" not in (out / "report.html").read_text()
+    mark_report_stale(out)
+    assert "STALE: a new run of this study started" in (out / "report.html").read_text()
+    assert (out / "report.md").read_text().startswith("> **STALE**")
+    # two earlier --fresh left their sets; the next --fresh keeps only its own
+    discarded = out / "runs" / ".discarded"
+    for stamp in ("20260101-000000-1", "20260102-000000-2"):
+        (discarded / f"response_surface-{stamp}").mkdir(parents=True)
     run_study(study, progress="quiet", fresh=True)
-    run_study(study, progress="quiet", fresh=True)
-    assert "STALE" not in (tmp_path / "out" / "report.html").read_text()   # the new report
-    discarded = tmp_path / "out" / "runs" / ".discarded"
+    assert "STALE" not in (out / "report.html").read_text()    # the new report
     sets = {p.name.split("-", 1)[1] for p in discarded.iterdir()}
-    assert len(sets) == 1                                # only the last --fresh's runs
+    assert len(sets) == 1 and not sets & {"20260101-000000-1", "20260102-000000-2"}
+    assert {p.name.split("-", 1)[0] for p in discarded.iterdir()} == {"response_surface",
+                                                                     "verification"}
 
 
-def test_runs_of_different_builds_are_said_to_be_mixed(tmp_path, warm):
+def test_runs_of_different_builds_are_said_to_be_mixed(drop_done, tmp_path):
     import h5py
 
-    path = _drop_study(tmp_path)
-    study = load_study(path)
-    run_study(study, progress="quiet")
+    study = _copy_of(drop_done, tmp_path)
     with ResultStore(tmp_path / "out", mode="r") as store:
         first = sorted(store.completed("response_surface").values())[0]
     with h5py.File(first, "a") as f:            # as if made by another kernel build
@@ -315,11 +336,10 @@ def _chromium():
 
 
 @pytest.mark.skipif(_chromium() is None, reason="needs Chromium (Debian package chromium)")
-def test_the_report_opens_with_the_verdict_on_its_first_screen(tmp_path, warm):
+def test_the_report_opens_with_the_verdict_on_its_first_screen(drop_done):
     import re
 
-    run_study(load_study(_drop_study(tmp_path)), progress="quiet")
-    h = tmp_path / "out" / "report.html"
+    h = drop_done / "out" / "report.html"
     dom = subprocess.run([_chromium(), "--headless", "--no-sandbox", "--disable-gpu",
                           "--window-size=1280,800", "--virtual-time-budget=5000", "--dump-dom",
                           h.resolve().as_uri()], capture_output=True, text=True, timeout=120).stdout
