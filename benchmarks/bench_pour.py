@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Pour-and-settle benchmark: our engine against LIGGGHTS on the identical problem, same run.
 
-The reference problem is /work/shared/bench (README.md there): monodisperse 1 mm spheres
+The reference problem is benchmarks/liggghts/ (README.md there): monodisperse 1 mm spheres
 poured into a 50 mm cylinder, Hertz normal, tangential history, CDT-like rolling friction,
 dt = 1e-5 s, 20,000 steps from rest, N = 5,000 and 20,000.  Both codes start from the same
 positions (``gen_pack.py`` writes them as CSV and as a LIGGGHTS data file; see
@@ -86,7 +86,7 @@ import pour_problem as pp  # noqa: E402
 ROLLING = {"cdt": ("cdt", "cdt"), "off": ("none", "off"), "none": ("none", "off"),
            "epsd": ("epsd", "epsd"), "epsd2": ("epsd", "epsd2")}
 
-# /work/shared/bench/README.md, "What LIGGGHTS reached on a 2-core machine of this kind"
+# benchmarks/liggghts/README.md: what LIGGGHTS reached on a 2-core machine of this kind
 # (mono, cdt, 20,000 steps, median of 3): (N, procs) -> (throughput, settled-half throughput)
 PUBLISHED = {(5000, 1): (7.27e6, None), (5000, 2): (13.48e6, None),
              (20000, 1): (6.58e6, 5.03e6), (20000, 2): (12.60e6, 9.71e6)}
@@ -337,7 +337,7 @@ def main(argv=None) -> int:
                                                   else "not installed (apt-get install -y liggghts)")
 
     info = machine_info()
-    print("# bench_pour: pour-and-settle in a 50 mm cylinder (/work/shared/bench), "
+    print("# bench_pour: pour-and-settle in a 50 mm cylinder (benchmarks/liggghts), "
           f"rolling={a.rolling}, dt=1e-5 s, {a.steps} steps, reps={a.reps}", flush=True)
     print(f"# machine: {info['nproc']} cores, {info['cpu']}, host {info['host']}, load average "
           f"{' '.join(f'{x:.2f}' for x in info['loadavg']) if info['loadavg'] else '?'}")

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""LIGGGHTS half of the pour-and-settle benchmark (reference problem in /work/shared/bench).
+"""LIGGGHTS half of the pour-and-settle benchmark (inputs in benchmarks/liggghts/).
 
 Importable by ``benchmarks/bench_pour.py`` (which times our engine and LIGGGHTS in the same
 run, alternating) and usable as a small CLI::
@@ -51,7 +51,7 @@ from pathlib import Path
 
 import numpy as np
 
-BENCH_DIR = Path(os.environ.get("DEM_BENCH_DIR", "/work/shared/bench"))
+BENCH_DIR = Path(os.environ.get("DEM_BENCH_DIR", Path(__file__).resolve().parent / "liggghts"))
 DEFAULT_WORKDIR = Path(__file__).resolve().parent / "_work"
 LIGGGHTS_EXE = os.environ.get("LIGGGHTS_EXE", "liggghts")
 CYL_RADIUS = 0.025  # in.pour: zcylinder 0.025 0.0 0.0
@@ -123,7 +123,7 @@ def have_mpirun() -> bool:
 def _write_input(workdir: Path, dump_file: Path | None, tag: str = "run") -> Path:
     """Copy of in.pour with (optionally) a post-run ``write_dump`` appended.
 
-    The timed part is byte-identical to /work/shared/bench/in.pour: the original text comes
+    The timed part is byte-identical to benchmarks/liggghts/in.pour: the original text comes
     first, unchanged; only untimed commands follow it.
     """
     src = (BENCH_DIR / "in.pour").read_text()

@@ -1,4 +1,4 @@
-"""The reference pour-and-settle problem of ../shared/bench on our engine.
+"""The reference pour-and-settle problem of benchmarks/liggghts/ on our engine.
 
 Spheres of density 1063 kg/m^3, E = 1e7 Pa, Poisson 0.3 (G = E / (2 (1 + nu))),
 restitution 0.4, sliding friction 0.5, rolling friction 0.05 (particle-particle and

@@ -265,7 +265,7 @@ def _pipeline(study, out, clock, runner, ref, store, prog):
             design = None if S.screening.data is not None else stage_design(study, "screening")
             df = _stage_runs(study, "screening", design, runner, ref, store, prog, out)
             fs = [study.parameter(f).name for f in S.screening.factors]
-            res, _ = analyze_table(df, fs, responses, model="linear", where="screening: ")
+            res, lin = analyze_table(df, fs, responses, model="linear", where="screening: ")
             out.analysis["screening"] = res
             sig = []
             for resp in responses:
@@ -279,7 +279,6 @@ def _pipeline(study, out, clock, runner, ref, store, prog):
                                  f"the two largest effects ({', '.join(sig)}) go on")
             out.significant = [f for f in fs if f in sig]
             factors = out.significant
-            _, lin = analyze_table(df, fs, responses, model="linear")
             _reach(study, out, prog, "screening", _predictor(lin, fs), fs, responses,
                    study.factor_ranges(fs), {}, df)
             steer = S.steepest_ascent.response if S.steepest_ascent is not None else responses[0]
@@ -468,10 +467,9 @@ def _adaptive(study, out, runner, ref, store, prog):
     study replays the sequence: every point it chooses again has the same key, so the store
     hands back the stored run instead of running it (only runs in flight are lost)."""
     from calibrate.adaptive import calibrate_adaptive
-    from calibrate.study import RunSpec, run_key
+    from calibrate.study import RunSpec
 
     st = study.stages.adaptive
-    names = [p.name for p in study.parameters]
     bounds = {f: tuple((st.ranges or {}).get(f, study.parameter(f).range)) for f in st.factors}
     targets = {r: (m.mean, m.sd, m.n) for r, m in study.measurements.items()
                if r in study.responses}
@@ -484,16 +482,11 @@ def _adaptive(study, out, runner, ref, store, prog):
     def run_batch(jobs):
         wanted = []
         for p, seed in jobs:
-            values = {n: study.parameter(n).hold for n in names}
-            values.update(p)
-            params = study.lab_params(values)
-            key = run_key("adaptive", params, 0, seed)
-            if key not in by_key:
-                sp = RunSpec("adaptive", len(specs), 0, seed, params, values, key,
-                             tuple(study.responses))
+            sp = _point_spec(study, "adaptive", len(specs), seed, p)
+            if sp.key not in by_key:
                 specs.append(sp)
-                by_key[key] = sp
-            wanted.append(by_key[key])
+                by_key[sp.key] = sp
+            wanted.append(by_key[sp.key])
         res = runner.run(specs, ref, store, master_seed=study.seed, on_failure=study.on_failure,
                          progress=prog)
         out.failures["adaptive"] = res.failures()
@@ -532,20 +525,23 @@ def _adaptive(study, out, runner, ref, store, prog):
         _stop_unreachable(out, prog, reach, "Gaussian processes", "adaptive")
 
 
-def _point_specs(study, stage, points):
-    """Run specs of given points (parameter name -> value, units typed; the others held)."""
-    from calibrate.study import RunSpec, derive_seed, run_key
+def _point_spec(study, stage, row, seed, point):
+    """The run spec of one point (parameter name -> value, units typed; the others held)."""
+    from calibrate.study import RunSpec, run_key
 
-    names = [p.name for p in study.parameters]
-    specs = []
-    for i, pt in enumerate(points):
-        values = {n: study.parameter(n).hold for n in names}
-        values.update({k: float(v) for k, v in pt.items()})
-        params = study.lab_params(values)
-        seed = derive_seed(study.seed, stage, i, 0)
-        specs.append(RunSpec(stage, i, 0, seed, params, values, run_key(stage, params, 0, seed),
-                             tuple(study.responses)))
-    return specs
+    values = {p.name: p.hold for p in study.parameters}
+    values.update({k: float(v) for k, v in point.items()})
+    params = study.lab_params(values)
+    return RunSpec(stage, row, 0, seed, params, values, run_key(stage, params, 0, seed),
+                   tuple(study.responses))
+
+
+def _point_specs(study, stage, points):
+    """Run specs of given points, seeds derived from the master seed."""
+    from calibrate.study import derive_seed
+
+    return [_point_spec(study, stage, i, derive_seed(study.seed, stage, i, 0), pt)
+            for i, pt in enumerate(points)]
 
 
 def _run_points(study, stage, points, runner, ref, store, prog, out):
@@ -956,14 +952,13 @@ def _adaptive_section(study, out) -> Section:
                 if z.min() <= t <= z.max():
                     ax.contour(xi, xj, z, levels=[t], colors="red", linewidths=1.5)
                     ax.plot([], [], "r-", label=f"lab {t:g}")
-                sc = ax.scatter(H[fi], H[fj], c=H["round"], cmap="autumn", edgecolors="k",
-                                s=30, zorder=3, label="runs (colour: round)")
+                ax.scatter(H[fi], H[fj], c=H["round"], cmap="autumn", edgecolors="k", s=30,
+                           zorder=3, label="runs (colour: round)")
                 ax.scatter([res.chosen[fi]], [res.chosen[fj]], marker="*", s=220, c="white",
                            edgecolors="k", zorder=4, label="predicted compromise")
                 ax.set_xlabel(fi)
                 ax.set_ylabel(fj)
                 ax.legend(loc="upper left", fontsize=7, framealpha=0.85)
-                del sc
             sec.figures.append(Figure(f"adaptive_{r}", f"Gaussian process of {r} over {fi} and "
                                       f"{fj}: the runs by round, the lab value (red) and the "
                                       "predicted compromise (star)", _fig(plane)))

@@ -1,6 +1,6 @@
 """Bonded-particle seeds: a seed shape filled with equal spheres that parallel bonds join.
 
-A seed is modelled (as Study A in ../shared/SPEC.md does) as an agglomerate of equal
+A seed is modelled (as Study A in docs/sources.md does) as an agglomerate of equal
 spheres ("elements") of radius r filling the seed's contour, joined by parallel bonds
 (:mod:`dem.kernels.bonds`).  This module builds the agglomerate:
 

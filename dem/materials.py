@@ -2,7 +2,7 @@
 
 Per material: density (kg/m^3), shear modulus G (Pa), Poisson's ratio.  Per pair of
 materials: restitution, sliding friction, rolling friction.  The effective quantities follow
-../shared/SPEC.md: E = 2 G (1 + nu); 1/E* = (1-nu1^2)/E1 + (1-nu2^2)/E2;
+docs/sources.md: E = 2 G (1 + nu); 1/E* = (1-nu1^2)/E1 + (1-nu2^2)/E2;
 1/G* = 2(2-nu1)(1+nu1)/E1 + 2(2-nu2)(1+nu2)/E2; beta = ln(e) / sqrt(ln(e)^2 + pi^2).
 """
 from __future__ import annotations

@@ -5,7 +5,7 @@
 # Plackett-Burman on X1..X8 (12 runs, 3 dummy columns), steepest ascent on the significant
 # factors, rotatable central composite (5 centre points), NSGA-II on both relative errors
 # (population 200, 600 generations as the source), 5 verification runs, Welch's t-test.
-# Full scale (5,272 five-sphere seeds) costs minutes per run: see README's fidelity table;
+# Full scale (5,272 five-sphere seeds) costs minutes per run: see docs/labtests.md;
 # `fidelity: reduced` is the seed_box preset of dem/labtests/seed_box.py.
 name: coated cotton seed, repose and accumulation angles (Study B)
 description: >

@@ -12,7 +12,7 @@ pi^2) <= 0, from the restitution coefficient), precomputed per pair of materials
 repulsive) and its elastic part; k_tangent is the tangent stiffness dF/d(delta) (N/m), which
 other slots (rolling, later bonds) read.
 
-Source of the formulas: ../shared/SPEC.md, "DEM contact laws as the commercial package
+Source of the formulas: docs/sources.md, "DEM contact laws as the commercial package
 defines them" (the same constants appear in LIGGGHTS' normal_model_hertz.h).
 """
 import math

@@ -12,7 +12,7 @@ of i's contact point with respect to j's (m/s); g_eff the effective shear modulu
 mu the sliding friction coefficient; fn the normal force used for the Coulomb cap (N).
 The force returned acts on i.
 
-Source: ../shared/SPEC.md (tangential spring S_t = 8 G* sqrt(R* delta), damping, Coulomb
+Source: docs/sources.md (tangential spring S_t = 8 G* sqrt(R* delta), damping, Coulomb
 cap); the history is rotated into the current tangent plane each step, keeping its length,
 as LIGGGHTS' tangential_model_history.h does, so that a rotating contact frame does not
 create or lose spring energy.

@@ -1,6 +1,6 @@
 """Parallel bonds between spheres (njit): incremental forces and moments, breakage.
 
-The law of ../shared/SPEC.md (the commercial package's bonding model, after Potyondy &
+The law of docs/sources.md (the commercial package's bonding model, after Potyondy &
 Cundall 2004, Int. J. Rock Mech. Min. Sci. 41, 1329): from the moment a bond forms, per step
 
     dF_n = S_n A v_n dt,  dF_t = S_t A v_t dt,  dM_n = S_t J w_n dt,  dM_t = S_n (J/2) w_t dt

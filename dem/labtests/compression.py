@@ -1,6 +1,6 @@
 """Single-seed compression (crushing) test: a bonded seed between a plate and a platen.
 
-The lab (Study A, ../shared/SPEC.md): one seed lies on a steel plate and is compressed at
+The lab (Study A, docs/sources.md): one seed lies on a steel plate and is compressed at
 1 mm/min; the force at 2 mm displacement is the crushing force, 71.1 N (mean of 20).  The
 source's simulation: the seed contour filled with 440 spheres of 0.35 mm bonded by
 parallel bonds, a flat platen moving down at 1 mm/s; 70.8 N at its calibrated optimum

@@ -1,4 +1,4 @@
-"""Cylinder-lift stacking angle (Study A of ../shared/SPEC.md).
+"""Cylinder-lift stacking angle (Study A of docs/sources.md).
 
 The lab: a steel cylinder (inner diameter 50 mm, height 150 mm) stands on a steel plate;
 100 g of seed is poured in; the cylinder is lifted at 0.05 m/s; the seeds run out at its foot

@@ -1,4 +1,4 @@
-"""Seed box with funnel and disk: repose and accumulation angles (Study B of ../shared/SPEC.md).
+"""Seed box with funnel and disk: repose and accumulation angles (Study B of docs/sources.md).
 
 The lab: a plexiglass box 150 x 50 x 200 mm (length x width x height) is filled with seed;
 a baffle is pulled out to open the box's outlet; the seeds run out, through a funnel under

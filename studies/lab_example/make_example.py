@@ -1,7 +1,7 @@
 """Write the SYNTHETIC example raw data of ``calibrate lab`` (seeded, reproducible).
 
 Nothing here is a real measurement.  The numbers are drawn around the published means of
-Study A (bare cotton seed, see ../../shared/SPEC.md) so that the example looks plausible:
+Study A (bare cotton seed, see docs/sources.md) so that the example looks plausible:
 axes near 9.32 / 5.00 / 4.57 mm, density near 954 kg/m^3, restitution near 0.46 from a
 150 mm drop, sliding and rolling friction near 0.51 and 0.21, a stacking angle near 24.9 deg.
 The compression records follow Hertz' law (ASAE S368.4) for a made-up modulus of 35 MPa,

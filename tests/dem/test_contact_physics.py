@@ -4,7 +4,7 @@ Hertz impact (elastic, e = 1): maximum overlap delta_max = (15 m* v^2 / (16 E* s
 maximum force F_max = 4/3 E* sqrt(R*) delta_max^(3/2), contact duration
 t_c = 2.9432 delta_max / v (K. L. Johnson, Contact Mechanics, CUP 1985, section 11.4,
 eqs. 11.23-11.25; the coefficient 2.9432 = 2 * integral of the Hertz impact).
-Restitution: rebound / impact speed = e with the damping of ../shared/SPEC.md.
+Restitution: rebound / impact speed = e with the damping of docs/sources.md.
 Oblique impact in gross sliding: rigid-body Coulomb impact (Brach, Mechanical Impact
 Dynamics, 1991; also Wu, Thornton & Li, Proc. R. Soc. A 465 (2009) 937):
 dv_t = -mu (1 + e) |v_n|, dw = 5 mu (1 + e) |v_n| / (2 R), valid while sliding throughout.

@@ -1,6 +1,6 @@
 """The free-drop restitution test against physics.
 
-With the Hertz-Mindlin damping of ../shared/SPEC.md the normal coefficient of restitution of a
+With the Hertz-Mindlin damping of docs/sources.md the normal coefficient of restitution of a
 sphere on a plate is the input restitution whatever the impact speed, so the rebound height
 of a sphere dropped from H is e^2 H and sqrt(h / H) recovers e (less the small impulse of
 gravity during the contact, g t_c / v_rebound: 0.3 % at e = 0.46).  Free flight integrated

@@ -103,7 +103,7 @@ def test_same_inputs_same_bits_and_split_runs():
     kernels (the last step's half kick, then kick_drift at the next call, where inside a
     call one fused kick does both) and rounds otherwise now and then (an ulp or two in a
     velocity: 3.5e-18 m after 3 x 1,000 steps of this box, 1.7e-14 m after 30 x 100,
-    measured); a chaotic flow amplifies that into another realisation (README, Threads)."""
+    measured); a chaotic flow amplifies that into another realisation (docs/engine.md, "Threads and reproducibility")."""
     a, b, c = (_box_of_spheres(restitution=0.4, friction=0.5, gravity=(0, 0, -9.81), threads=1)
                for _ in range(3))
     for s in (a, b, c):
