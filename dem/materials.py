@@ -51,19 +51,22 @@ class Material:
 
 @dataclass(frozen=True)
 class Interaction:
-    """Pair coefficients: restitution in (0, 1], sliding and rolling friction >= 0, and the
-    rolling viscous damping ratio of the EPSD rolling law (0.3 as Ai et al. 2011 use)."""
+    """Pair coefficients: restitution in (0, 1], sliding and rolling friction >= 0, the
+    rolling viscous damping ratio of the EPSD rolling law (0.3 as Ai et al. 2011 use) and
+    the lever (m) of the "constant_torque_fixed" rolling law (0: not given)."""
 
     restitution: float
     friction: float
     rolling_friction: float
     rolling_damping: float = 0.3
+    rolling_lever: float = 0.0
 
     def validate(self, what: str):
         _check("restitution", self.restitution, 0.0, 1.0, True, False, what)
         _check("friction", self.friction, 0.0, math.inf, False, True, what)
         _check("rolling_friction", self.rolling_friction, 0.0, math.inf, False, True, what)
         _check("rolling_damping", self.rolling_damping, 0.0, math.inf, False, True, what)
+        _check("rolling_lever", self.rolling_lever, 0.0, math.inf, False, True, what)
 
 
 def damping_ratio(restitution: float) -> float:
@@ -73,15 +76,15 @@ def damping_ratio(restitution: float) -> float:
 
 
 def pair_table(materials: list[Material], interactions: dict[tuple[int, int], Interaction]) -> np.ndarray:
-    """(n, n, 8) table of [E*, G*, beta, mu, mu_r, damp_n, damp_t, eta_r] for every ordered pair of
-    materials; damp_n = -2 sqrt(5/6) beta sqrt(2 E*) and damp_t = -2 sqrt(5/6) beta sqrt(8 G*)
+    """(n, n, 9) table of [E*, G*, beta, mu, mu_r, damp_n, damp_t, eta_r, l_r] for every
+    ordered pair of materials (l_r: the fixed rolling lever, m); damp_n = -2 sqrt(5/6) beta sqrt(2 E*) and damp_t = -2 sqrt(5/6) beta sqrt(8 G*)
     are the damping factors of the normal and tangential laws.
 
     A pair that is never given an interaction keeps NaN: a contact between those materials
     is an error, caught before the run by :func:`missing_pairs`.
     """
     n = len(materials)
-    table = np.full((n, n, 8), np.nan)
+    table = np.full((n, n, 9), np.nan)
     for a in range(n):
         for b in range(n):
             inter = interactions.get((min(a, b), max(a, b)))
@@ -96,7 +99,7 @@ def pair_table(materials: list[Material], interactions: dict[tuple[int, int], In
             c = -2.0 * math.sqrt(5.0 / 6.0) * beta
             table[a, b] = (e_eff, g_eff, beta, inter.friction, inter.rolling_friction,
                            c * math.sqrt(2.0 * e_eff), c * math.sqrt(8.0 * g_eff),
-                           inter.rolling_damping)
+                           inter.rolling_damping, inter.rolling_lever)
     return table
 
 

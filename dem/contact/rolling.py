@@ -2,16 +2,17 @@
 
 Signature of every rolling law:
 
-    law(hroll, k, nx, ny, nz, wix, wiy, wiz, wjx, wjy, wjz, ai, aj, r_eff,
-        mu_r, eta_r, i_roll, fn_el, k_n, dt) -> (tix, tiy, tiz, tjx, tjy, tjz, m_i, m_j)
+    law(hroll, k, nx, ny, nz, wix, wiy, wiz, wjx, wjy, wjz, ai, aj, si, sj, r_eff,
+        mu_r, eta_r, l_r, i_roll, fn_el, k_n, dt) -> (tix, tiy, tiz, tjx, tjy, tjz, m_i, m_j)
 
 hroll is a (M, 3) float64 array of accumulated rolling torque (N m, used by the spring
 model only) and k the row of this contact; w_i, w_j the angular velocities (rad/s) of i and
 j (the wall's for a wall contact); a_i, a_j the distances (m) from each body's centre of mass
 to the contact point (a free sphere's centre; a clump's centre of mass for a member sphere:
-a multi-sphere seed is one particle); r_eff the effective radius (m); mu_r the rolling friction coefficient; eta_r the
+a multi-sphere seed is one particle); s_i, s_j the distances (m) from each sphere's own
+centre to the contact point (s_j = 0 for a wall); r_eff the effective radius (m); mu_r the rolling friction coefficient; eta_r the
 rolling viscous damping ratio and i_roll the equivalent rolling inertia (kg m^2, spring model
-only); fn_el the
+only); l_r the interaction's fixed lever (m, the fixed-lever law only); fn_el the
 elastic normal force (N) and k_n the normal tangent stiffness (N/m).  The torque on j is
 discarded for wall contacts.  m_i, m_j >= 0 (N m) are the magnitudes of a Coulomb-type
 rolling resistance that opposes each body's own rotation and that the integrator applies
@@ -24,15 +25,15 @@ from numba import njit
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def no_rolling(hroll, k, nx, ny, nz, wix, wiy, wiz, wjx, wjy, wjz, ai, aj, r_eff,
-               mu_r, eta_r, i_roll, fn_el, k_n, dt):
+def no_rolling(hroll, k, nx, ny, nz, wix, wiy, wiz, wjx, wjy, wjz, ai, aj, si, sj, r_eff,
+               mu_r, eta_r, l_r, i_roll, fn_el, k_n, dt):
     """No rolling resistance."""
     return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def constant_torque(hroll, k, nx, ny, nz, wix, wiy, wiz, wjx, wjy, wjz, ai, aj, r_eff,
-                    mu_r, eta_r, i_roll, fn_el, k_n, dt):
+def constant_torque(hroll, k, nx, ny, nz, wix, wiy, wiz, wjx, wjy, wjz, ai, aj, si, sj, r_eff,
+                    mu_r, eta_r, l_r, i_roll, fn_el, k_n, dt):
     """Type A, constant directional torque on each body (SPEC; the commercial package's form).
 
     tau_i = -mu_r F_n R_i w_i / |w_i|, R_i the distance from i's centre of mass (a clump's
@@ -52,8 +53,43 @@ def constant_torque(hroll, k, nx, ny, nz, wix, wiy, wiz, wjx, wjy, wjz, ai, aj, 
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def cdt(hroll, k, nx, ny, nz, wix, wiy, wiz, wjx, wjy, wjz, ai, aj, r_eff,
-        mu_r, eta_r, i_roll, fn_el, k_n, dt):
+def constant_torque_member(hroll, k, nx, ny, nz, wix, wiy, wiz, wjx, wjy, wjz, ai, aj, si, sj,
+                           r_eff, mu_r, eta_r, l_r, i_roll, fn_el, k_n, dt):
+    """Type A with the touching sphere's own lever: mu_r F_n s_i, s_i the distance from the
+    member sphere's centre to the contact point, whatever body it belongs to.  The torque
+    acts on the body, as in :func:`constant_torque`.  For a seed built of many small bonded
+    spheres (Study A's DEM seed: 0.35 mm elements) each element is a particle of its own, so
+    its lever is its radius; on a rigid clump of a few large spheres this keeps the lever at
+    the member's scale instead of the seed's."""
+    f = mu_r * fn_el
+    return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, f * si, f * sj
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def constant_torque_effective(hroll, k, nx, ny, nz, wix, wiy, wiz, wjx, wjy, wjz, ai, aj, si,
+                              sj, r_eff, mu_r, eta_r, l_r, i_roll, fn_el, k_n, dt):
+    """Type A with the contact's effective radius as the lever of both bodies: mu_r F_n R*,
+    R* = r_i r_j / (r_i + r_j) (r_i for a wall), the lever LIGGGHTS' rolling laws (cdt,
+    epsd) use; applied against each body's own rotation as in :func:`constant_torque`."""
+    f = mu_r * fn_el * r_eff
+    return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, f, f
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def constant_torque_fixed(hroll, k, nx, ny, nz, wix, wiy, wiz, wjx, wjy, wjz, ai, aj, si, sj,
+                          r_eff, mu_r, eta_r, l_r, i_roll, fn_el, k_n, dt):
+    """Type A with a lever of fixed length l_r (the interaction's ``rolling_lever``) on both
+    bodies: mu_r F_n l_r.  Stands in for a seed model the rigid clump replaces: Study A's DEM
+    seed is 440 bonded spheres of 0.35 mm, each a particle whose type-A lever is its own
+    radius, so at every element contact the torque is mu_r F_n x 0.35 mm whatever the
+    seed's size; ``rolling_lever=0.35e-3`` gives a clump that torque."""
+    f = mu_r * fn_el * l_r
+    return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, f, f
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def cdt(hroll, k, nx, ny, nz, wix, wiy, wiz, wjx, wjy, wjz, ai, aj, si, sj, r_eff,
+        mu_r, eta_r, l_r, i_roll, fn_el, k_n, dt):
     """Constant directional torque on the relative rotation (LIGGGHTS ``rolling_friction cdt``).
 
     tau_i = -mu_r F_n R* w_r / |w_r|, w_r = w_i - w_j, with the part along the normal
@@ -76,8 +112,8 @@ def cdt(hroll, k, nx, ny, nz, wix, wiy, wiz, wjx, wjy, wjz, ai, aj, r_eff,
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def epsd(hroll, k, nx, ny, nz, wix, wiy, wiz, wjx, wjy, wjz, ai, aj, r_eff,
-         mu_r, eta_r, i_roll, fn_el, k_n, dt):
+def epsd(hroll, k, nx, ny, nz, wix, wiy, wiz, wjx, wjy, wjz, ai, aj, si, sj, r_eff,
+         mu_r, eta_r, l_r, i_roll, fn_el, k_n, dt):
     """Type C, elastic-plastic spring-dashpot (Ai, Chen, Rotter, Ooi 2011, Powder Technol.
     206:269-282, model C).
 
@@ -125,6 +161,10 @@ def epsd(hroll, k, nx, ny, nz, wix, wiy, wiz, wjx, wjy, wjz, ai, aj, r_eff,
     return tx, ty, tz, -tx, -ty, -tz, 0.0, 0.0
 
 
-ROLLING_LAWS = {"none": "no_rolling", "constant_torque": "constant_torque", "cdt": "cdt",
-                "epsd": "epsd"}
-ROLLING_NEEDS_HISTORY = {"none": False, "constant_torque": False, "cdt": False, "epsd": True}
+ROLLING_LAWS = {"none": "no_rolling", "constant_torque": "constant_torque",
+                "constant_torque_member": "constant_torque_member",
+                "constant_torque_effective": "constant_torque_effective",
+                "constant_torque_fixed": "constant_torque_fixed", "cdt": "cdt", "epsd": "epsd"}
+ROLLING_NEEDS_HISTORY = {"none": False, "constant_torque": False,
+                         "constant_torque_member": False, "constant_torque_effective": False,
+                         "constant_torque_fixed": False, "cdt": False, "epsd": True}

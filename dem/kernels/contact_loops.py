@@ -27,10 +27,10 @@ from dem.contact.rolling import cdt as rolling_law  # slot: rolling
 from dem.kernels.bodies import body_aos, body_chunks, body_soa, body_update
 from dem.kernels.bonds import bond_forces
 from dem.kernels.neighbours import balanced_chunks, build_pair_list, build_wall_list, carry_history
-from dem.kernels.walls import closest_point, to_wall_frame
+from dem.kernels.walls import WALL_ACTIVE, closest_point, to_wall_frame
 
 # columns of the per-pair-of-materials table
-E_EFF, G_EFF, BETA, MU, MU_R, DAMP_N, DAMP_T, ETA_R = 0, 1, 2, 3, 4, 5, 6, 7
+E_EFF, G_EFF, BETA, MU, MU_R, DAMP_N, DAMP_T, ETA_R, L_R = 0, 1, 2, 3, 4, 5, 6, 7, 8
 MAX_WALL_CONTACTS = 8      # simultaneous wall contacts kept per particle (history slots)
 # Pair buffers are tracked in blocks of 2**BLOCK_SHIFT particles: a chunk marks the blocks it
 # wrote, and the per-particle pass reads (and zeroes) only those of the other chunks' buffers
@@ -169,8 +169,8 @@ def pair_forces(pos, vel, omg, rad, mass, mat, start, nbr, hist, hroll, chunks, 
             lj = _lever(roff, j, aj, nx, ny, nz)
             tix, tiy, tiz, tjx, tjy, tjz, mri, mrj = rolling_law(
                 hroll, k, nx, ny, nz, omg[i, 0], omg[i, 1], omg[i, 2], omg[j, 0], omg[j, 1],
-                omg[j, 2], li, lj, r_eff, table[mi, mj, MU_R], table[mi, mj, ETA_R], i_roll,
-                fn_el, kn, dt)
+                omg[j, 2], li, lj, ai, aj, r_eff, table[mi, mj, MU_R], table[mi, mj, ETA_R],
+                table[mi, mj, L_R], i_roll, fn_el, kn, dt)
             fx = fn * nx + ftx
             fy = fn * ny + fty
             fz = fn * nz + ftz
@@ -256,7 +256,7 @@ def particle_update(mode, pos, vel, omg, rad, mass, inertia, mat, force, torque,
             for kk in range(wstart[i], wstart[i + 1]):
                 e = welem[kk]
                 w = ewall[e]
-                if wstate[w, 21] == 0.0:
+                if wstate[w, WALL_ACTIVE] == 0.0:
                     continue
                 px, py, pz = to_wall_frame(wstate, w, pos[i, 0], pos[i, 1], pos[i, 2])
                 qx, qy, qz, nx, ny, nz, dist, edge = closest_point(etype[e], eparam[e],
@@ -356,8 +356,9 @@ def particle_update(mode, pos, vel, omg, rad, mass, inertia, mat, force, torque,
                                                table[pm, pw, MU], fn, dt)
                 tix, tiy, tiz, tjx, tjy, tjz, mri, mrj = rolling_law(
                     whroll2, row, nx, ny, nz, omg[i, 0], omg[i, 1], omg[i, 2], owx, owy, owz,
-                    _lever(roff, i, dist, -nx, -ny, -nz), 0.0, ri, table[pm, pw, MU_R],
-                    table[pm, pw, ETA_R], 1.4 * mi * dist * dist, fn_el, kn, dt)
+                    _lever(roff, i, dist, -nx, -ny, -nz), 0.0, dist, 0.0, ri,
+                    table[pm, pw, MU_R], table[pm, pw, ETA_R], table[pm, pw, L_R],
+                    1.4 * mi * dist * dist, fn_el, kn, dt)
                 cfx = fn * nx + ftx
                 cfy = fn * ny + fty
                 cfz = fn * nz + ftz
@@ -483,7 +484,7 @@ def update_walls(t, dt, wstate, vel_t, vel_v, nseg, remove_t, axis_dir, omega):
         wstate[w, 0] += vx * dt
         wstate[w, 1] += vy * dt
         wstate[w, 2] += vz * dt
-        wstate[w, 21] = 1.0 if t + dt < remove_t[w] else 0.0
+        wstate[w, WALL_ACTIVE] = 1.0 if t + dt < remove_t[w] else 0.0
         if omega[w] != 0.0:
             theta = wstate[w, 23] + omega[w] * dt
             wstate[w, 23] = theta

@@ -35,6 +35,7 @@ import time
 import numpy as np
 
 import dem
+from dem.contact.rolling import ROLLING_LAWS
 from dem.errors import DemInputError
 from dem.labtests.base import LabResult, check_params
 from dem.labtests.measure import angle_figure_png, measure_pile_angle
@@ -95,7 +96,9 @@ SETTINGS: dict[str, Setting] = {
                             lo_open=False, hi_open=True),
     "rolling_model": Setting("constant_torque", "-", "rolling-friction law (SPEC: constant "
                              "directional torque)", "choice",
-                             choices=("constant_torque", "cdt", "epsd", "none")),
+                             choices=tuple(ROLLING_LAWS)),
+    "rolling_lever": Setting(0.35e-3, "m", "lever of the 'constant_torque_fixed' rolling law "
+                             "(Study A's DEM seed: bonded elements of 0.35 mm)"),
     "mass_scale": Setting(1.0, "-", "fidelity: fraction of seed_mass simulated", hi=1.0),
     "shear_modulus_scale": Setting(1.0, "-", "fidelity: factor on the seed shear modulus "
                                    "(< 1: softer seeds, larger time step)", hi=1.0),
@@ -214,10 +217,11 @@ class CylinderLift:
         sim.set_interaction(seed_mat, seed_mat, restitution=s["restitution_seed_seed"],
                             friction=s["friction_seed_seed"],
                             rolling_friction=s["rolling_friction_seed_seed"],
-                            rolling_model=s["rolling_model"])
+                            rolling_model=s["rolling_model"], rolling_lever=s["rolling_lever"])
         sim.set_interaction(seed_mat, steel, restitution=s["restitution_seed_wall"],
                             friction=s["friction_seed_wall"],
-                            rolling_friction=s["rolling_friction_seed_wall"])
+                            rolling_friction=s["rolling_friction_seed_wall"],
+                            rolling_lever=s["rolling_lever"])
 
         # 1. seeds: the smallest count whose mass reaches the target
         target = s["seed_mass"] * s["mass_scale"]

@@ -41,7 +41,7 @@ is given, the count that fills the box to that height at solid fraction
 the axes, 88 mm^3, which the 1000-seed mass over the density confirms: 90 mm^3) 5,272 seeds
 hold 4.6e-4 m^3 and settle to 122 mm (solid fraction 0.517, measured), 3/5 of the box; with
 the formula volume (59 mm^3) they would fill only about 80 mm.  The default keeps the count
-(``info["fill_height"]`` of a run says what it gave; :data:`FILL_NOTE`); ``fill_height=0.15``
+(``info["fill_height"]`` of a run says what it gave); ``fill_height=0.15``
 asks for the 3/4 fill instead (about 6,500 seeds).
 
 The run, step by step: seeds placed without overlap in a loose column inside the box
@@ -69,6 +69,7 @@ import time
 import numpy as np
 
 import dem
+from dem.contact.rolling import ROLLING_LAWS
 from dem.errors import DemInputError
 from dem.labtests.base import LabResult, check_params
 from dem.labtests.measure import (
@@ -93,9 +94,6 @@ from dem.labtests.seeds import (
     sort_while_running,
     sub_seeds,
 )
-
-FILL_NOTE = ("5,272 seeds of Study B's axes and volume distribution (model seed 88 mm^3) settle "
-             "to about 120 mm in the 150 x 50 mm box, 3/5 of its 200 mm height, not 3/4")
 
 # Study B's screening centre (level 0) for every parameter X1..X8.
 _CONTACT_DEFAULTS = {
@@ -151,7 +149,9 @@ SETTINGS: dict[str, Setting] = {
                             hi=0.5, lo_open=False, hi_open=True),
     "rolling_model": Setting("constant_torque", "-", "rolling-friction law (SPEC: constant "
                              "directional torque)", "choice",
-                             choices=("constant_torque", "cdt", "epsd", "none")),
+                             choices=tuple(ROLLING_LAWS)),
+    "rolling_lever": Setting(0.35e-3, "m", "lever of the 'constant_torque_fixed' rolling law "
+                             "(Study A's element radius; Study B gives no seed model)"),
     "count_scale": Setting(1.0, "-", "fidelity: fraction of the seed count simulated (the box "
                            "width is scaled with it so the fill height is kept)", hi=1.0),
     "shear_modulus_scale": Setting(1.0, "-", "fidelity: factor on the seed shear modulus "
@@ -349,10 +349,11 @@ class SeedBox:
         sim.set_interaction(seed_mat, seed_mat, restitution=s["restitution_seed_seed"],
                             friction=s["friction_seed_seed"],
                             rolling_friction=s["rolling_friction_seed_seed"],
-                            rolling_model=s["rolling_model"])
+                            rolling_model=s["rolling_model"], rolling_lever=s["rolling_lever"])
         sim.set_interaction(seed_mat, wall, restitution=s["restitution_seed_wall"],
                             friction=s["friction_seed_wall"],
-                            rolling_friction=s["rolling_friction_seed_wall"])
+                            rolling_friction=s["rolling_friction_seed_wall"],
+                            rolling_lever=s["rolling_lever"])
 
         scales = draw_scales(model, n, seeds[0])
         quats = draw_orientations(n, seeds[1])

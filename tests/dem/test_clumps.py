@@ -340,7 +340,7 @@ def test_bad_clump_and_distribution_input_is_named():
         sim.add_clumps(t, m, positions=[[0, 0, 0]], orientations=[[0, 0, 0, 0]])
     sim.add_clumps(t, m, positions=[[0, 0, 0]])
     with pytest.raises(dem.DemInputError, match="clump_positions"):
-        p = sim.positions
+        p = np.array(sim.positions)
         p[0, 0] += 1e-3
         sim.positions = p
 
@@ -458,17 +458,23 @@ def test_type_a_rolling_friction_holds_a_rod_on_a_slope_below_its_angle(theta_de
         assert x2 - x1 > 1e-3 and v2 > 0.01
 
 
-def test_rolling_torque_between_a_clump_member_and_a_sphere_uses_the_clump_lever():
+FIXED_LEVER = 0.35e-3       # Study A's element radius, the fixed-lever law's use
+
+
+@pytest.mark.parametrize("law", ["constant_torque", "constant_torque_member",
+                                 "constant_torque_effective", "constant_torque_fixed"])
+def test_rolling_torque_between_a_clump_member_and_a_sphere_uses_the_law_s_lever(law):
     """One step of a spinning rod pressed on two spheres, one under each end member (no
     gravity, no sliding friction; symmetric, so the rod does not tip): each end member's
-    torque is -mu_r F_n^el sqrt((2r)^2 + a^2) about the spin axis (a = r - delta/2, the
-    member's centre to the contact point; the member's own lever a would give 0.45 of it);
-    the spheres, not turning, get none."""
+    torque is -mu_r F_n^el L about the spin axis, L the law's lever: sqrt((2r)^2 + a^2) from
+    the rod's centre of mass (type A as SPEC defines it), a = r - delta/2 from the member's
+    own centre (0.45 of it), the contact's effective radius r/2, or the fixed lever given
+    with the interaction; the spheres, not turning, get none."""
     mu_r, G, nu, delta0 = 0.05, 1e7, 0.3, 2e-5
     sim = dem.Simulation(gravity=(0.0, 0.0, 0.0), threads=1)
     m = sim.add_material("m", density=1000.0, shear_modulus=G, poisson=nu)
     sim.set_interaction(m, m, restitution=0.5, friction=0.0, rolling_friction=mu_r,
-                        rolling_model="constant_torque")
+                        rolling_model=law, rolling_lever=FIXED_LEVER)
     sim.add_clumps(ROD, m, positions=[[0, 0, 0]], angular_velocities=[[0.0, 0.0, 10.0]])
     z = -(2 * ROD_R - delta0)
     sim.add_spheres(m, [[-2 * ROD_R, 0, z], [2 * ROD_R, 0, z]], ROD_R)
@@ -481,7 +487,54 @@ def test_rolling_torque_between_a_clump_member_and_a_sphere_uses_the_clump_lever
         # the loads are those of the positions after the step (the pair moved apart a bit)
         delta = 2 * ROD_R - float(np.linalg.norm(P[member] - P[sphere]))
         f_el = 4.0 / 3.0 * e_eff * math.sqrt(ROD_R / 2) * delta ** 1.5
-        lever = math.hypot(2 * ROD_R, ROD_R - delta / 2)
+        lever = {"constant_torque": math.hypot(2 * ROD_R, ROD_R - delta / 2),
+                 "constant_torque_member": ROD_R - delta / 2,
+                 "constant_torque_effective": ROD_R / 2,
+                 "constant_torque_fixed": FIXED_LEVER}[law]
         assert tau[member, 2] == pytest.approx(-mu_r * f_el * lever, rel=1e-6)
         assert np.abs(tau[member, :2]).max() < 1e-6 * abs(tau[member, 2])
         assert np.abs(tau[sphere]).max() == 0.0
+
+
+@pytest.mark.parametrize("law, lever", [
+    ("constant_torque", (2.0 * math.sqrt(5.0) + 1.0) / 3.0),
+    ("constant_torque_member", 1.0),
+    ("constant_torque_effective", 1.0),
+    ("constant_torque_fixed", FIXED_LEVER / ROD_R)])
+def test_rod_rolls_down_an_incline_at_the_closed_form_rate_of_its_lever(law, lever):
+    """The three-sphere rod across a 10 deg incline rolls about its axis without slipping
+    (friction 0.9).  Each member carries m g cos(theta) / 3 and type A resists with
+    mu_r F_n L: L / r = (2 sqrt(5) + 1) / 3 on average from the centre of mass, 1 with the
+    member's own lever or the effective radius (r for a wall), l_r / r with a fixed lever
+    l_r.  With I = 3 (2/5) m r^2 about
+    the axis, the centre accelerates at g (sin(theta) - mu_r cos(theta) L / r) / (7 / 5)."""
+    mu_r, g, theta = 0.05, 9.81, math.radians(10.0)
+    n = np.array([-math.sin(theta), 0.0, math.cos(theta)])
+    down = np.array([-math.cos(theta), 0.0, -math.sin(theta)])
+    sim = dem.Simulation(gravity=(0.0, 0.0, -g), threads=1)
+    m = sim.add_material("m", density=1000.0, shear_modulus=1e8, poisson=0.3)
+    sim.set_interaction(m, m, restitution=0.3, friction=0.9, rolling_friction=mu_r,
+                        rolling_model=law, rolling_lever=FIXED_LEVER)
+    sim.add_wall(dem.Plane(point=(0, 0, 0), normal=n), m)
+    q = [math.cos(math.pi / 4), 0.0, 0.0, math.sin(math.pi / 4)]    # rod axis along y
+    sim.add_clumps(ROD, m, positions=[ROD_R * n * (1 - 1e-4)], orientations=[q])
+    sim.set_time_step(0.2)
+    sim.run(0.02)
+    t1, v1 = sim.time, float(np.dot(sim.clump_velocities[0], down))
+    sim.run(0.05)
+    t2, v2 = sim.time, float(np.dot(sim.clump_velocities[0], down))
+    expected = g * (math.sin(theta) - mu_r * math.cos(theta) * lever) / 1.4
+    assert (v2 - v1) / (t2 - t1) == pytest.approx(expected, rel=0.02)
+
+
+def test_fixed_lever_law_without_a_lever_is_refused_before_the_run():
+    sim = dem.Simulation(gravity=(0.0, 0.0, -9.81), threads=1)
+    m = sim.add_material("seed", density=1000.0, shear_modulus=1e7, poisson=0.3)
+    w = sim.add_material("steel", density=7800.0, shear_modulus=7.9e10, poisson=0.3)
+    sim.set_interaction(m, m, restitution=0.3, friction=0.5, rolling_friction=0.05,
+                        rolling_model="constant_torque_fixed", rolling_lever=FIXED_LEVER)
+    sim.set_interaction(m, w, restitution=0.3, friction=0.5, rolling_friction=0.05)
+    sim.add_wall(dem.Plane(point=(0, 0, 0), normal=(0, 0, 1)), w)
+    sim.add_clumps(ROD, m, positions=[[0, 0, ROD_R]])
+    with pytest.raises(dem.DemInputError, match="rolling_lever > 0.*seed-steel"):
+        sim.run_steps(1)

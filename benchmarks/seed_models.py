@@ -1,0 +1,205 @@
+"""Seed-model fidelity of the cylinder lift (Study A): the stacking angle against the rolling
+friction's lever, the spheres per seed and the seed's volume, and at the source's published
+design points.  Prints one row per run and appends it to a CSV, so an interrupted experiment
+resumes without repeating a run (rows already in the CSV are skipped).
+
+    .venv/bin/python benchmarks/seed_models.py levers  --seeds 1,2 --jobs 2
+    .venv/bin/python benchmarks/seed_models.py bbd     --law constant_torque_member --jobs 2
+    .venv/bin/python benchmarks/seed_models.py ascent  --law constant_torque_fixed --seeds 1
+    .venv/bin/python benchmarks/seed_models.py spheres --law constant_torque_member --n 2,5,10
+    .venv/bin/python benchmarks/seed_models.py volume  --law constant_torque_member
+    .venv/bin/python benchmarks/seed_models.py table   # the tables of docs/validation/seed-models.md
+
+Each run is the full-scale test (100 g, ``CylinderLift(fidelity="full")``) on one thread; the
+jobs run in parallel processes.  The published points (``studies/data/studyA_bbd_angle.csv``,
+the steepest-ascent path and the optimum of docs/sources.md) vary A (seed-seed restitution),
+B (sliding friction) and F (bond normal strength of the source's bonded seed, which a rigid
+seed does not have: rows that differ only in F are the same run here).  The source gives no
+rolling friction for those runs; its optimum's 0.195 (the middle of its range) is used.
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import os
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+DEFAULT_CSV = ROOT / "docs" / "validation" / "seed-models" / "runs.csv"
+BBD_CSV = ROOT / "studies" / "data" / "studyA_bbd_angle.csv"
+FIELDS = ["experiment", "law", "n_spheres", "volume", "A", "B", "C", "seed", "stacking_angle",
+          "stacking_angle_sd", "n_seeds", "settled", "wall_s", "source_angle"]
+# the source's optimum and its DEM angle there (docs/sources.md, Study A)
+OPTIMUM = (0.207, 0.388)
+OPTIMUM_ANGLE = 25.1
+# the source's steepest-ascent path on A, B (and F): (A, B, its DEM angle), docs/sources.md
+ASCENT = [(0.1, 0.2, 18.92), (0.2, 0.3, 21.27), (0.3, 0.4, 26.09), (0.4, 0.5, 30.40),
+          (0.5, 0.6, 36.18)]
+C_DEFAULT = 0.195
+# the source's seed volume formula against the ellipsoid of its axes (docs/sources.md)
+L, W, T = 9.32e-3, 5.00e-3, 4.57e-3
+V_FORMULA = 75.13e-9
+
+
+def _ellipsoid_volume():
+    return math.pi * L * W * T / 6.0
+
+
+def bbd_points():
+    """(A, B, source angle) of the source's Box-Behnken runs; rows equal in A and B averaged
+    (they differ only in F, which a rigid seed lacks)."""
+    rows = {}
+    with open(BBD_CSV) as f:
+        for r in csv.DictReader(line for line in f if not line.startswith("#")):
+            rows.setdefault((float(r["A"]), float(r["B"])), []).append(float(r["angle"]))
+    return [(a, b, sum(v) / len(v)) for (a, b), v in sorted(rows.items())]
+
+
+def run_case(case: dict) -> dict:
+    os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+    import numba
+
+    numba.set_num_threads(1)
+    from dem.labtests.cylinder_lift import CylinderLift
+
+    settings = {"n_spheres": int(case["n_spheres"]), "rolling_model": case["law"], "threads": 1}
+    if case["volume"] == "formula":
+        k = (V_FORMULA / _ellipsoid_volume()) ** (1.0 / 3.0)
+        settings.update(seed_length=L * k, seed_width=W * k, seed_thickness=T * k)
+    test = CylinderLift(fidelity="full", **settings)
+    params = {"restitution_seed_seed": float(case["A"]), "friction_seed_seed": float(case["B"]),
+              "rolling_friction_seed_seed": float(case["C"])}
+    t0 = time.perf_counter()
+    res = test.run(params, seed=int(case["seed"]))
+    out = dict(case)
+    out.update(stacking_angle=round(res.responses["stacking_angle"], 3),
+               stacking_angle_sd=round(res.responses["stacking_angle_sd"], 3),
+               n_seeds=int(res.info.get("n_seeds", 0)),
+               settled=int(res.info.get("pile_settled", res.info.get("settled", 1))),
+               wall_s=round(time.perf_counter() - t0, 1))
+    return out
+
+
+def _key(row):
+    return tuple(str(row[k]) for k in ("experiment", "law", "n_spheres", "volume", "A", "B", "C",
+                                        "seed"))
+
+
+def _done(path):
+    if not path.exists():
+        return {}
+    with open(path) as f:
+        return {_key(r): r for r in csv.DictReader(f)}
+
+
+def cases(args):
+    seeds = [int(s) for s in args.seeds.split(",")]
+    out = []
+
+    def add(exp, law, n, vol, a, b, c, src=""):
+        for s in seeds:
+            out.append(dict(experiment=exp, law=law, n_spheres=n, volume=vol, A=a, B=b, C=c,
+                            seed=s, source_angle=src))
+
+    if args.experiment == "levers":
+        for law in args.laws.split(","):
+            add("levers", law, 5, "ellipsoid", *OPTIMUM, C_DEFAULT, OPTIMUM_ANGLE)
+    elif args.experiment == "bbd":
+        for a, b, src in bbd_points():
+            add("bbd", args.law, args.n_spheres, args.volume, a, b, C_DEFAULT, round(src, 3))
+    elif args.experiment == "ascent":
+        for a, b, src in ASCENT:
+            add("ascent", args.law, args.n_spheres, args.volume, a, b, C_DEFAULT, src)
+    elif args.experiment == "spheres":
+        for n in [int(x) for x in args.n.split(",")]:
+            add("spheres", args.law, n, "ellipsoid", *OPTIMUM, C_DEFAULT, OPTIMUM_ANGLE)
+    elif args.experiment == "volume":
+        for vol in ("ellipsoid", "formula"):
+            add("volume", args.law, args.n_spheres, vol, *OPTIMUM, C_DEFAULT, OPTIMUM_ANGLE)
+    elif args.experiment == "rolling":
+        for c in [float(x) for x in args.c.split(",")]:
+            add("rolling", args.law, args.n_spheres, "ellipsoid", *OPTIMUM, c, "")
+    return out
+
+
+def table(path):
+    """Mean, sd and count of the stacking angle per case (seeds pooled; a case run by two
+    experiments, e.g. the 5-sphere seed at the optimum, is one case)."""
+    import statistics
+
+    groups = {}
+    for r in _done(path).values():
+        k = (r["law"], r["n_spheres"], r["volume"], r["A"], r["B"], r["C"], r["source_angle"])
+        groups.setdefault(k, []).append((float(r["stacking_angle"]), float(r["wall_s"]),
+                                         int(r["n_seeds"])))
+    print("| rolling law | spheres | volume | A | B | C | stacking angle (deg) | sd | runs | "
+          "source's DEM | seeds | s a run |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+    for k in sorted(groups, key=lambda k: (k[0], int(k[1]), k[2], float(k[3]), float(k[4]),
+                                           float(k[5]))):
+        v = [x for x, _, _ in groups[k]]
+        sd = f"{statistics.stdev(v):.2f}" if len(v) > 1 else "-"
+        t = statistics.median(w for _, w, _ in groups[k])
+        n = statistics.mean(c for _, _, c in groups[k])
+        print(f"| {' | '.join(k[:6])} | {statistics.mean(v):.2f} | {sd} | {len(v)} | "
+              f"{k[6] or '-'} | {n:.0f} | {t:.0f} |")
+    # against the source's DEM at its Box-Behnken and steepest-ascent points, per seed model
+    sets = {"Box-Behnken": {(a, b) for a, b, _ in bbd_points()},
+            "steepest-ascent": {(a, b) for a, b, _ in ASCENT}}
+    for name, points in sets.items():
+        per = {}
+        for k, vals in groups.items():
+            if (float(k[3]), float(k[4])) in points and k[6] and float(k[5]) == C_DEFAULT:
+                m = sum(x for x, _, _ in vals) / len(vals)
+                per.setdefault(k[:3], []).append(m - float(k[6]))
+        for k, d in sorted(per.items()):
+            if len(d) < 2:
+                continue
+            rms = math.sqrt(sum(x * x for x in d) / len(d))
+            print(f"{name} points, {k[0]}, {k[1]} spheres, {k[2]} volume: RMS {rms:.2f} deg, "
+                  f"mean difference {sum(d) / len(d):+.2f} deg over {len(d)} of "
+                  f"{len(points)} points")
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("experiment", choices=("levers", "bbd", "ascent", "spheres", "volume", "rolling",
+                                           "table"))
+    p.add_argument("--seeds", default="1,2")
+    p.add_argument("--jobs", type=int, default=2)
+    p.add_argument("--law", default="constant_torque")
+    p.add_argument("--laws", default="constant_torque,constant_torque_member,"
+                   "constant_torque_effective,constant_torque_fixed")
+    p.add_argument("--n-spheres", type=int, default=5)
+    p.add_argument("--n", default="2,5,10")
+    p.add_argument("--c", default="0.01,0.05,0.13,0.195,0.26")
+    p.add_argument("--volume", default="ellipsoid", choices=("ellipsoid", "formula"))
+    p.add_argument("--csv", type=Path, default=DEFAULT_CSV)
+    args = p.parse_args(argv)
+    if args.experiment == "table":
+        table(args.csv)
+        return 0
+    done = _done(args.csv)
+    todo = [c for c in cases(args) if _key(c) not in done]
+    print(f"{len(todo)} runs to do ({args.csv})", flush=True)
+    args.csv.parent.mkdir(parents=True, exist_ok=True)
+    with ProcessPoolExecutor(max_workers=args.jobs) as pool:
+        futures = [pool.submit(run_case, c) for c in todo]
+        for fut in as_completed(futures):
+            row = fut.result()
+            new = not args.csv.exists()
+            with open(args.csv, "a", newline="") as f:
+                w = csv.DictWriter(f, fieldnames=FIELDS)
+                if new:
+                    w.writeheader()
+                w.writerow({k: row.get(k, "") for k in FIELDS})
+            print(", ".join(f"{k}={row.get(k, '')}" for k in FIELDS), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
