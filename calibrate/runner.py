@@ -30,8 +30,10 @@ they wait, so more threads than cores slow everything down.
 
 Command line (one stage whose design the study fixes)::
 
-    python -m calibrate.runner STUDY.yaml STAGE [--workers N | --scheduler ADDR]
-        [--output DIR] [--progress bar|quiet|json]
+    calibrate run STUDY.yaml --stage STAGE [--workers N | --scheduler ADDR] [--out DIR]
+        [--progress bar|quiet|json]
+
+(``python -m calibrate.runner STUDY.yaml STAGE`` does the same.)
 """
 from __future__ import annotations
 
@@ -57,7 +59,9 @@ _LABTEST_CACHE: dict = {}
 
 def check_responses(responses, required) -> str | None:
     """Why a lab test's responses cannot be used (None if they can): a required response
-    missing, or any response that is not a finite number."""
+    missing or not finite, or any response that is infinite or not a number.  NaN is
+    allowed in a response the study does not use: a lab test reports "not defined in this
+    run" that way (the crush test's failure force when the seed never fails)."""
     if not isinstance(responses, dict):
         return f"the lab test returned {type(responses).__name__} responses, not a mapping"
     for name in required:
@@ -68,7 +72,7 @@ def check_responses(responses, required) -> str | None:
             x = float(value)
         except (TypeError, ValueError, OverflowError):
             return f"response {name!r} = {value!r} is not a number"
-        if not math.isfinite(x):
+        if not math.isfinite(x) and (name in required or not math.isnan(x)):
             return f"response {name!r} is {x!r} (not finite)"
     return None
 
@@ -493,37 +497,53 @@ def run_stage(study, stage: str, design=None, *, runner: Runner | None = None, s
 # command line
 
 
-def main(argv=None) -> int:
-    import argparse
-
-    from calibrate.progress import MODES, Progress
+def run_one_stage(study, stage: str, workers=None, scheduler=None, progress="bar") -> int:
+    """The runs of one design stage of `study` into its store (``calibrate run --stage``);
+    0 when the stage ran to its end, 1 when it stopped early."""
+    from calibrate.progress import Progress
     from calibrate.store import ResultStore
-    from calibrate.study import DESIGN_STAGES, load_study
+    from calibrate.study import DESIGN_STAGES
+
+    fixed = [s for s in DESIGN_STAGES if s != "adaptive"]
+    if stage not in fixed:
+        raise UserError(f"--stage {stage}: must be one of {', '.join(fixed)} (the adaptive stage "
+                        "chooses its runs as it goes: run it with calibrate run)")
+    with ResultStore(study.output) as store, \
+            Runner.from_study(study, workers=workers, scheduler=scheduler) as runner:
+        res = run_stage(study, stage, runner=runner, store=store, progress=Progress(progress))
+    return 1 if res.stopped else 0
+
+
+def main(argv=None) -> int:
+    """``python -m calibrate.runner STUDY STAGE``: the same as ``calibrate run STUDY --stage
+    STAGE`` (kept for scripts written against it)."""
+    import argparse
+    import dataclasses
+    from pathlib import Path
+
+    from calibrate.progress import MODES
+    from calibrate.study import load_study
 
     ap = argparse.ArgumentParser(prog="python -m calibrate.runner",
-                                 description="Run the lab-test runs of one stage of a study whose "
-                                             "design the study fixes; resumes from the store.")
+                                 description="The same as: calibrate run STUDY.yaml --stage STAGE")
     ap.add_argument("study", metavar="STUDY.yaml")
-    ap.add_argument("stage", choices=[s for s in DESIGN_STAGES if s != "adaptive"],
-                    help="a stage whose design the study fixes (the adaptive stage chooses its "
-                         "runs as it goes: run it with calibrate run)")
+    ap.add_argument("stage")
     g = ap.add_mutually_exclusive_group()
     g.add_argument("--workers", type=int, help="local worker processes")
     g.add_argument("--scheduler", help="Dask scheduler address (tcp://HOST:PORT)")
-    ap.add_argument("--output", help="results folder (default: the study's output)")
+    ap.add_argument("--output", "--out", dest="output",
+                    help="results folder (default: the study's output)")
     ap.add_argument("--progress", choices=MODES, default="bar")
     args = ap.parse_args(argv)
     try:
         study = load_study(args.study)
-        out = args.output or study.output
-        with ResultStore(out) as store, \
-                Runner.from_study(study, workers=args.workers, scheduler=args.scheduler) as runner:
-            res = run_stage(study, args.stage, runner=runner, store=store,
-                            progress=Progress(args.progress))
+        if args.output:
+            study = dataclasses.replace(study, output=Path(args.output))
+        return run_one_stage(study, args.stage, workers=args.workers, scheduler=args.scheduler,
+                             progress=args.progress)
     except UserError as exc:
         print(f"calibrate.runner: error: {exc}", file=sys.stderr)
         return 2
-    return 1 if res.stopped else 0
 
 
 if __name__ == "__main__":

@@ -21,10 +21,12 @@ walls:
 labtest:
   name: compression
   wall: steel
-  # a random close packing (397 elements, seeded per run) so that replicates differ as real
-  # seeds do; fcc (459 elements, closest to the source's 440) is deterministic: every
-  # replicate would give the same force and the t-test no spread
-  settings: {packing: random}
+  # fcc (459 elements of 0.35 mm, touching, as the source's 440); each run crushes a seed
+  # whose volume is drawn as the lab's seeds vary (relative sd 9.56 / 75.13 = 0.127), so
+  # replicates differ as the lab's 20 seeds do.  A random close packing (397 elements, fewer
+  # bonded neighbours) gave 10-29 N over the whole Box-Behnken design against 71.1 N
+  # (docs/validation/cottonseed_crush/).
+  settings: {packing: fcc, seed_volume_cv: 0.127}
   responses: [crushing_force]
 fidelity: {density_scaling: 100}
 measurements:
@@ -39,6 +41,6 @@ fixed:
 stages:
   adaptive: {initial: 8, batch: 2, max_runs: 16}
   verification:
-    replicates: 5
+    replicates: 10     # the seeds differ in size (seed_volume_cv), as the lab's 20 do
     alpha: 0.05
     test: welch

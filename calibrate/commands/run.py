@@ -26,6 +26,10 @@ def register(subparsers) -> None:
     p.add_argument("--out", metavar="DIR",
                    help="write the results store, report and summary to DIR instead of the "
                         "study's output folder")
+    p.add_argument("--stage", metavar="STAGE",
+                   help="run only the runs of this design stage (screening, steepest_ascent, "
+                        "response_surface, ...) into the store and stop: for a cluster job "
+                        "or a check; the report is left as it is")
     p.set_defaults(func=run)
 
 
@@ -46,6 +50,13 @@ def run(args) -> int:
         if out_dir.exists() and not out_dir.is_dir():
             raise UserError(f"--out {args.out}: exists and is not a folder")
         study = dataclasses.replace(study, output=out_dir)
+    if args.stage is not None:
+        if args.fresh:
+            raise UserError("--stage and --fresh: start the study again without --stage first")
+        from calibrate.runner import run_one_stage
+
+        return run_one_stage(study, args.stage, workers=args.workers, scheduler=args.scheduler,
+                             progress=args.progress)
     out = run_study(study, workers=args.workers, scheduler=args.scheduler,
                     progress=args.progress, fresh=args.fresh)
     stream = sys.stderr if args.progress == "json" else sys.stdout

@@ -197,6 +197,8 @@ class CompressionTest:
     wall_density, wall_shear_modulus, wall_poisson: the plate and platen (steel).
     rolling_model: rolling law, default "epsd" (type C; SPEC's type A "constant_torque"
         chatters in a compressed packing: see the module docstring).
+    seed_volume_cv: relative sd of the seed's volume, [0, 0.3] (0: every run crushes the
+        seed of the mean axes); > 0: each run's seed is scaled as :meth:`seed_scale` draws.
     curve_resolution: displacement step of the recorded curve (m); each point is the mean
         of the platen force over its interval.
     failure_drop: a force drop of this fraction below the running peak is a "major failure".
@@ -225,7 +227,8 @@ class CompressionTest:
                  density_scaling: float = 1.0, wall_density: float = 7800.0,
                  wall_shear_modulus: float = 7.9e10, wall_poisson: float = 0.3,
                  rolling_model: str = "epsd", curve_resolution: float = 2.0e-5,
-                 failure_drop: float = 0.1, gravity: float = 9.81, threads: int | None = 1):
+                 failure_drop: float = 0.1, gravity: float = 9.81, threads: int | None = 1,
+                 seed_volume_cv: float = 0.0):
         self.element_radius = _num("element_radius", element_radius, lo=0.0)
         if packing not in PACKINGS:
             raise DemInputError(f"compression test: packing = {packing!r} must be one of "
@@ -243,6 +246,9 @@ class CompressionTest:
         else:
             self.shape = MeshShape.from_stl(shape_stl, _num("stl_scale", stl_scale, lo=0.0))
         self.shape_stl = shape_stl
+        self._stl_scale = stl_scale
+        self.seed_volume_cv = _num("seed_volume_cv", seed_volume_cv, lo=0.0, lo_open=False,
+                                   hi=0.3)
         if orientation not in ORIENTATIONS:
             raise DemInputError(f"compression test: orientation = {orientation!r} must be one of "
                                 f"{', '.join(ORIENTATIONS)} (flat: the thickness is compressed)")
@@ -295,11 +301,36 @@ class CompressionTest:
                 f"to {1e3 * self.final_displacement:g} mm)")
 
     # ------------------------------------------------------------------ set-up
+    def seed_scale(self, seed: int) -> float:
+        """Linear scale of this run's seed: 1 when ``seed_volume_cv`` is 0, else
+        cbrt(V / V_mean) with V / V_mean - 1 normal of sd ``seed_volume_cv`` truncated at 3
+        sd, drawn from `seed`.  The lab crushes 20 different seeds; their sizes spread as
+        the measured volumes do (Study A: 9.56 / 75.13 = 0.127), and with them the force."""
+        if self.seed_volume_cv == 0.0:
+            return 1.0
+        rng = np.random.default_rng(np.random.SeedSequence([int(seed), 7001]))
+        while True:
+            eps = rng.standard_normal()
+            if abs(eps) <= 3.0:
+                return float(np.cbrt(1.0 + self.seed_volume_cv * eps))
+
+    def _shape(self, scale: float):
+        if scale == 1.0:
+            return self.shape
+        if self.shape_stl is not None:
+            return MeshShape.from_stl(self.shape_stl, self._stl_scale * scale)
+        return Ellipsoid(self.shape.length * scale, self.shape.width * scale,
+                         self.shape.thickness * scale)
+
     def bonded_seed(self, formation_distance: float, seed: int = 0):
         """The packed, bonded seed (a :class:`dem.bonded.BondedSeed`, in the seed's frame)
-        for a formation distance (m); lattice packings ignore `seed`."""
+        for a formation distance (m); `seed` draws the random packing and the seed's size
+        (:meth:`seed_scale`); a lattice of a seed of the mean size ignores it."""
+        scale = self.seed_scale(seed)
         key = (round(formation_distance / self.element_radius, 12),
-               int(seed) if self.packing == "random" else 0)
+               int(seed) if self.packing == "random" or scale != 1.0 else 0)
+        if len(self._seeds) > 64:
+            self._seeds.clear()
         if key not in self._seeds:
             r = self.element_radius
             if formation_distance < 2.0 * r * 0.99 and self.packing != "random":
@@ -309,9 +340,9 @@ class CompressionTest:
                     f"elements of radius {r:.4g} m; it must be >= {2 * r * 0.99:.4g} m "
                     f"(contact radius >= {r * 0.99:.4g} m)")
             self._seeds[key] = build_bonded_seed(
-                self.shape, r, self.packing, seed_density=self.seed_real_density,
-                seed_volume=self.seed_volume, formation_distance=formation_distance,
-                seed=int(seed))
+                self._shape(scale), r, self.packing, seed_density=self.seed_real_density,
+                seed_volume=None if self.seed_volume is None else self.seed_volume * scale ** 3,
+                formation_distance=formation_distance, seed=int(seed))
         return self._seeds[key]
 
     def _placed_centres(self, bs):
@@ -439,6 +470,7 @@ class CompressionTest:
         res = self._result(sim, bs, p, rb, fd, rho_e, dt, done, wall_s, disp, force, support,
                            kin, broken)
         res.info.update(stab_info)
+        res.info["seed_scale"] = float(self.seed_scale(seed))
         return res
 
     # ------------------------------------------------------------------ evaluation

@@ -184,6 +184,8 @@ def test_response_checks():
     assert "missing" in check_responses({"b": 1.0}, ("a",))
     assert "nan" in check_responses({"a": float("nan")}, ("a",))
     assert "inf" in check_responses({"a": 1.0, "b": math.inf}, ("a",))
+    # NaN is "not defined in this run", allowed in a response the study does not use
+    assert check_responses({"a": 1.0, "b": math.nan}, ("a",)) is None
     assert "not a number" in check_responses({"a": "x"}, ("a",))
     assert "not a mapping" in check_responses(None, ("a",))
 
@@ -294,8 +296,8 @@ def test_dask_survives_a_killed_worker(tmp_path, cluster, slow_study, slow_specs
 
 def _start(study_file, out):
     return subprocess.Popen(
-        [sys.executable, "-m", "calibrate.runner", str(study_file), "response_surface",
-         "--output", str(out), "--workers", "2", "--progress", "json"],
+        [sys.executable, "-m", "calibrate.cli", "run", str(study_file), "--stage",
+         "response_surface", "--out", str(out), "--workers", "2", "--progress", "json"],
         cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 

@@ -59,9 +59,13 @@ def test_weak_bonds_break_and_the_curve_fails(fast_test):
     r = res.responses
     assert r["bonds_broken_fraction"] > 0.05
     assert res.info["major_failure_found"] == 1
-    assert 0 < r["failure_displacement_mm"] <= r["peak_displacement_mm"] + 1e-9 or \
-        r["failure_force"] <= r["peak_force"]
     c = res.curves["force_displacement"]
+    # the failure point is a point of the curve, the running maximum up to it
+    d_fail = 1e-3 * r["failure_displacement_mm"]
+    j = int(np.argmin(np.abs(c[:, 0] - d_fail)))
+    assert c[j, 0] == pytest.approx(d_fail, abs=1e-9) and c[j, 1] == pytest.approx(r["failure_force"])
+    assert r["failure_force"] == pytest.approx(c[:j + 1, 1].max())
+    assert r["failure_force"] <= r["peak_force"] * (1 + 1e-12)
     k = int(np.searchsorted(c[:, 0], 1e-3 * r["failure_displacement_mm"]))
     assert c[k:, 1].min() < 0.9 * r["failure_force"]             # it did drop by > 10 %
     b = res.curves["bonds_broken"]
@@ -183,3 +187,25 @@ def test_density_scaling_keeps_the_quasi_static_curve():
     d = np.linspace(0.2e-3, 1.0e-3, 5)
     assert np.allclose(np.interp(d, c1[:, 0], c1[:, 1]), np.interp(d, c0[:, 0], c0[:, 1]),
                        rtol=0.02)
+
+
+def test_seed_sizes_spread_as_the_measured_volumes():
+    """seed_volume_cv: each run's seed is the mean seed scaled so that its volume is drawn
+    from a normal distribution of that relative sd (Study A: 9.56 / 75.13), truncated at 3
+    sd; a lattice fill of a larger seed has more elements.  Without it every run crushes
+    the same seed."""
+    from dem.labtests.compression import TOUCHING, CompressionTest
+
+    t = CompressionTest(seed_volume_cv=0.127)
+    v = np.array([t.seed_scale(k) ** 3 for k in range(4000)])
+    assert v.mean() == pytest.approx(1.0, abs=0.01)
+    assert v.std() == pytest.approx(0.127, rel=0.05)
+    assert v.min() >= 1 - 3 * 0.127 - 1e-12 and v.max() <= 1 + 3 * 0.127 + 1e-12
+    assert t.seed_scale(5) == t.seed_scale(5)
+    fd = 2.0 * TOUCHING * t.element_radius
+    big = max(range(20), key=t.seed_scale)
+    small = min(range(20), key=t.seed_scale)
+    assert t.bonded_seed(fd, big).n_elements > t.bonded_seed(fd, small).n_elements
+    same = CompressionTest()
+    assert same.seed_scale(3) == 1.0
+    assert same.bonded_seed(fd, 1).n_elements == same.bonded_seed(fd, 2).n_elements
