@@ -2,8 +2,9 @@
 
 :data:`LABTESTS` maps a name to its class (the protocol of :mod:`dem.labtests.base`: ``name``,
 ``parameters``, ``run(params, seed) -> LabResult``; optionally ``responses`` and
-``response_units``).  The cylinder-lift and seed-box tests are looked up lazily: the registry
-works, and names them as not installed, before their modules exist.
+``response_units``).  Entries are imported on first use, so that reading a study or a CSV
+does not load the DEM engine (Numba and its kernels); an entry whose module is missing (a
+test registered from a package that is not installed) is named as not installed.
 
 :func:`make_labtest` builds a test from two dicts:
 
@@ -33,8 +34,7 @@ from dataclasses import dataclass
 
 from calibrate.errors import UserError
 
-# name -> "module:Class"; modules are imported on first use only (the cylinder-lift and
-# seed-box tests are being written: until their modules exist they are "not installed")
+# name -> "module:Class"; modules are imported on first use only
 _LOCATIONS: dict[str, str] = {
     "drop": "dem.labtests.drop:DropTest",
     "cylinder_lift": "dem.labtests.cylinder_lift:CylinderLift",

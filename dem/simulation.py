@@ -26,6 +26,7 @@ from dem.errors import DemInputError
 from dem.kernels import contact_loops as _cl
 from dem.kernels import energy as _energy
 from dem.kernels import walls as _kw
+from dem.kernels.bonds import N_BOND_PARAMS
 from dem.materials import Interaction, Material, pair_table, rayleigh_time
 from dem.walls import Geometry, Wall
 
@@ -35,7 +36,7 @@ _KW = _cl.MAX_WALL_CONTACTS
 _WSTATE_WIDTH = 24
 # bonds: parameter columns of the kernel (dem/kernels/bonds.py); the largest step allowed
 # is the estimated critical step of the bond springs (see Simulation.bond_critical_time_step)
-_BOND_NPAR = 11
+_BOND_NPAR = N_BOND_PARAMS
 BOND_STEP_FRACTION = 0.5     # set_time_step's default share of the bond critical step
 # per-sphere and per-clump state rows (remove and sort_spatially move them together)
 _SPHERE_ARRAYS = ("_pos", "_vel", "_omg", "_rad", "_mass", "_inertia", "_mat", "_force",
@@ -87,6 +88,14 @@ class RunStats:
     removed: int = 0          # spheres taken out by Simulation.remove
     sphere_steps: int = 0     # sum over steps of the spheres simulated (removals change it)
     wall_seconds: float = 0.0
+
+
+def _read_only(a: np.ndarray) -> np.ndarray:
+    """A read-only copy: ``sim.positions[i] = x`` would otherwise change a copy and nothing
+    else; assign the whole array (``sim.positions = P``) to change the state."""
+    c = a.copy()
+    c.flags.writeable = False
+    return c
 
 
 class Simulation:
@@ -192,13 +201,18 @@ class Simulation:
 
     def set_interaction(self, m1, m2, restitution: float, friction: float,
                         rolling_friction: float = 0.0, rolling_model: str | None = None,
-                        rolling_damping: float = 0.3):
+                        rolling_damping: float = 0.3, rolling_lever: float = 0.0):
         """Pair coefficients of two materials: restitution in (0, 1], sliding friction >= 0,
-        rolling friction >= 0; rolling_model names the rolling law ("constant_torque",
-        "cdt", "epsd", "none"), which must be the same for every interaction;
-        rolling_damping is the viscous ratio of the "epsd" law (ignored by the others)."""
+        rolling friction >= 0; rolling_model names the rolling law (a key of
+        dem.contact.rolling.ROLLING_LAWS: "constant_torque" and its lever variants
+        "constant_torque_member" and "constant_torque_effective", "cdt", "epsd", "none"),
+        which must be the same for every interaction;
+        rolling_damping is the viscous ratio of the "epsd" law (ignored by the others);
+        rolling_lever (m) the lever of the "constant_torque_fixed" law (needed by it wherever
+        rolling_friction > 0, ignored by the others)."""
         a, b = self._material(m1), self._material(m2)
-        inter = Interaction(restitution, friction, rolling_friction, rolling_damping)
+        inter = Interaction(restitution, friction, rolling_friction, rolling_damping,
+                            rolling_lever)
         inter.validate(f"interaction {a.name}-{b.name}")
         if rolling_model is not None:
             ContactModel(rolling=rolling_model)      # validates the name
@@ -568,7 +582,7 @@ class Simulation:
         self.walls.append(wall)
         row = np.zeros((1, _WSTATE_WIDTH))
         row[0, 3:12] = np.eye(3).ravel()
-        row[0, 21] = 1.0
+        row[0, _kw.WALL_ACTIVE] = 1.0
         self._wstate = np.concatenate([self._wstate, row])
         self._wbuild = np.concatenate([self._wbuild, np.zeros((1, 4))])
         self._wforce = np.concatenate([self._wforce, np.zeros((1, 3))])
@@ -614,7 +628,7 @@ class Simulation:
         self._womega = np.asarray([w.angular_velocity for w in self.walls], float)
         self._wextent = np.asarray([w.geometry.extent() + np.linalg.norm(
             w.geometry.reference_point() - w.rotation_point) for w in self.walls], float)
-        self._wstate[:, 21] = (self.time < self._wremove).astype(float)
+        self._wstate[:, _kw.WALL_ACTIVE] = (self.time < self._wremove).astype(float)
         self._walls_dirty = False
 
     # ------------------------------------------------------------------ time step
@@ -693,6 +707,15 @@ class Simulation:
             raise DemInputError(f"no interaction set for material pair(s) {names}: call set_interaction")
         self._table = pair_table(self.materials, self.interactions)
         model = self.contact_model
+        if model.rolling == "constant_torque_fixed":
+            unset = [f"{self.materials[a].name}-{self.materials[b].name}" for a, b in sorted(pairs)
+                     if self.interactions[(a, b)].rolling_friction > 0
+                     and self.interactions[(a, b)].rolling_lever == 0.0]
+            if unset:
+                raise DemInputError(
+                    "rolling law 'constant_torque_fixed' needs rolling_lever > 0 (m) in "
+                    f"set_interaction for every pair with rolling friction; not given for: "
+                    + ", ".join(unset))
         if model.needs_rolling_history:
             if self._hroll.shape[0] != self._nbr.shape[0]:
                 self._hroll = np.zeros((self._nbr.shape[0], 3))
@@ -840,7 +863,7 @@ class Simulation:
 
     @property
     def positions(self) -> np.ndarray:
-        return self._pos.copy()
+        return _read_only(self._pos)
 
     @positions.setter
     def positions(self, p):
@@ -853,7 +876,7 @@ class Simulation:
 
     @property
     def velocities(self) -> np.ndarray:
-        return self._vel.copy()
+        return _read_only(self._vel)
 
     @velocities.setter
     def velocities(self, v):
@@ -866,7 +889,7 @@ class Simulation:
 
     @property
     def angular_velocities(self) -> np.ndarray:
-        return self._omg.copy()
+        return _read_only(self._omg)
 
     @angular_velocities.setter
     def angular_velocities(self, w):
@@ -885,7 +908,7 @@ class Simulation:
 
     @property
     def radii(self) -> np.ndarray:
-        return self._rad.copy()
+        return _read_only(self._rad)
 
     # ------------------------------------------------------------------ bonds
     def add_bond(self, i, j, normal_stiffness: float, shear_stiffness: float,
@@ -1060,12 +1083,12 @@ class Simulation:
     @property
     def sphere_clumps(self) -> np.ndarray:
         """The clump of each sphere (-1 for a free sphere)."""
-        return self._body.copy()
+        return _read_only(self._body)
 
     @property
     def clump_positions(self) -> np.ndarray:
         """Centres of mass of the clumps (n_clumps, 3), m."""
-        return self._bpos.copy()
+        return _read_only(self._bpos)
 
     @clump_positions.setter
     def clump_positions(self, p):
@@ -1074,7 +1097,7 @@ class Simulation:
 
     @property
     def clump_velocities(self) -> np.ndarray:
-        return self._bvel.copy()
+        return _read_only(self._bvel)
 
     @clump_velocities.setter
     def clump_velocities(self, v):
@@ -1117,16 +1140,16 @@ class Simulation:
     @property
     def clump_angular_momenta(self) -> np.ndarray:
         """World-frame angular momenta about each clump's centre of mass, kg m^2/s."""
-        return self._bang.copy()
+        return _read_only(self._bang)
 
     @property
     def clump_masses(self) -> np.ndarray:
-        return self._bmass.copy()
+        return _read_only(self._bmass)
 
     @property
     def clump_principal_inertia(self) -> np.ndarray:
         """Principal moments of inertia of each clump (n_clumps, 3), kg m^2."""
-        return self._binert.copy()
+        return _read_only(self._binert)
 
     @property
     def total_mass(self) -> float:
@@ -1161,12 +1184,12 @@ class Simulation:
 
     @property
     def masses(self) -> np.ndarray:
-        return self._mass.copy()
+        return _read_only(self._mass)
 
     @property
     def forces(self) -> np.ndarray:
         """Total force on each sphere at the last step (N)."""
-        return self._force.copy()
+        return _read_only(self._force)
 
     @property
     def torques(self) -> np.ndarray:
@@ -1182,7 +1205,7 @@ class Simulation:
 
     @property
     def material_ids(self) -> np.ndarray:
-        return self._mat.copy()
+        return _read_only(self._mat)
 
     @property
     def n_pair_contacts(self) -> int:

@@ -369,4 +369,4 @@ class Wall:
 
     @property
     def active(self) -> bool:
-        return bool(self._sim._wstate[self.index, 21])
+        return bool(self._sim._wstate[self.index, kw.WALL_ACTIVE])

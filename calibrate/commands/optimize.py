@@ -48,17 +48,22 @@ def register(subparsers) -> None:
     p.add_argument("--surrogate", default="quadratic", choices=["quadratic", "gp"],
                    help="quadratic response surface (default) or Gaussian process (adds the "
                         "predictive sd of each Pareto point)")
-    p.add_argument("--model", default="quadratic", choices=["quadratic", "reduced"],
-                   help="response-surface model (quadratic surrogate only)")
-    p.add_argument("--pop", type=int, default=200, help="NSGA-II population (default 200)")
-    p.add_argument("--gen", type=int, default=600, help="NSGA-II generations (default 600)")
+    p.add_argument("--model", default="full", choices=["full", "quadratic", "reduced"],
+                   help="response-surface model, as a study's surrogate.model: full (the full "
+                        "quadratic; 'quadratic' is the same) or reduced (quadratic surrogate "
+                        "only)")
+    p.add_argument("--population", "--pop", dest="pop", type=int, default=200,
+                   help="NSGA-II population (default 200), as a study's population")
+    p.add_argument("--generations", "--gen", dest="gen", type=int, default=600,
+                   help="NSGA-II generations (default 600), as a study's generations")
     p.add_argument("--seed", type=int, default=0, help="seed of NSGA-II and the GP fit")
-    p.add_argument("--choose", choices=["minimax", "utopia", "knee", "weights"], default=None,
+    p.add_argument("--compromise", "--choose", dest="choose",
+                   choices=["minimax", "utopia", "knee", "weights"], default=None,
                    help="compromise rule: minimax (default; of the relative errors when every "
                         "objective is one, else of the normalised objectives), utopia "
                         "(closest after normalisation), knee, weights (with --weights)")
     p.add_argument("--weights", metavar="NAME=W,NAME=W",
-                   help="weights of the objectives for --choose weights (pymoo pseudo-weights)")
+                   help="weights of the objectives for --compromise weights (pymoo pseudo-weights)")
     p.add_argument("--tolerance", action="append", default=[], metavar="NAME=T",
                    help="tolerance of a target, response units (repeat per target): the "
                         "reachability report says whether the surrogate meets each target "
@@ -207,11 +212,11 @@ def parse_problem(args, data, factors, responses):
             raise UserError(f"--weights {args.weights}: at least one weight must be > 0")
     choose = args.choose or ("weights" if weights is not None else "minimax")
     if choose == "weights" and weights is None:
-        raise UserError("--choose weights: give --weights NAME=W,NAME=W")
+        raise UserError("--compromise weights: give --weights NAME=W,NAME=W")
     if weights is not None and choose != "weights":
-        raise UserError(f"--weights goes with --choose weights, not --choose {choose}")
+        raise UserError(f"--weights goes with --compromise weights, not --compromise {choose}")
     if choose == "knee" and len(objectives) == 1:
-        raise UserError("--choose knee: needs two or more objectives; with one objective "
+        raise UserError("--compromise knee: needs two or more objectives; with one objective "
                         "minimax, utopia and weights pick its best point")
     set_tolerance, reach_tol = _tolerances(args.tolerance, objectives)
     return (objectives, constraints, bounds, fixed, weights, choose, ranges, set_tolerance,
@@ -256,13 +261,14 @@ def run(args) -> int:
     factors = _names(args.factors, "--factors")
     responses = _names(",".join(args.response), "--response")
     if args.pop < 4:
-        raise UserError(f"--pop {args.pop}: give 4 or more")
+        raise UserError(f"--population {args.pop}: give 4 or more")
     if args.gen < 1:
-        raise UserError(f"--gen {args.gen}: give 1 or more")
+        raise UserError(f"--generations {args.gen}: give 1 or more")
     data = read_runs(args.data, factors, responses)
     (objectives, constraints, bounds, fixed, weights, choose, ranges, set_tol,
      reach_tol) = parse_problem(args, data, factors, responses)
-    model = fit_surrogate(data, factors, responses, args.surrogate, args.model, args.seed,
+    rsm_model = "quadratic" if args.model == "full" else args.model
+    model = fit_surrogate(data, factors, responses, args.surrogate, rsm_model, args.seed,
                           where=f"file {args.data}: ")
     result = optimize(model, factors, responses, objectives, bounds, fixed, constraints,
                       pop=args.pop, gen=args.gen, seed=args.seed, choose=choose,

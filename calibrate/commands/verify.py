@@ -29,9 +29,10 @@ def register(subparsers) -> None:
     p.add_argument("--lab", action="append", required=True, metavar="NAME=MEAN[,SD,N]",
                    help="the physical measurement of a response (its units): mean, and for "
                         "Welch's test sd and number of repeats, e.g. repose=34.70,0.49,10")
-    p.add_argument("--test", default="welch", choices=["welch", "one-sample"],
-                   help="welch (default): against lab mean, sd and n; one-sample: against "
-                        "the lab mean")
+    p.add_argument("--test", default="welch", choices=["welch", "one_sample", "one-sample"],
+                   help="welch (default): against lab mean, sd and n; one_sample (as a "
+                        "study's verification.test; one-sample is the same): against the lab "
+                        "mean")
     p.add_argument("--alpha", type=float, default=0.05,
                    help="significance level (default 0.05): p > alpha passes the t-test")
     p.add_argument("--tolerance", type=float, default=3.0, metavar="PCT",
@@ -40,8 +41,10 @@ def register(subparsers) -> None:
     p.add_argument("--predicted", action="append", default=[], metavar="NAME=VALUE[,SD]",
                    help="the surrogate's prediction at the point, to compare the replicates "
                         "with it as well")
-    p.add_argument("--set", action="append", default=[], metavar="PARAM=VALUE",
-                   help="--labtest: a contact parameter of the point (SI units)")
+    p.add_argument("--fixed", "--set", dest="set", action="append", default=[],
+                   metavar="PARAM=VALUE",
+                   help="--labtest: a contact parameter of the point (SI units), as a study's "
+                        "fixed: block")
     p.add_argument("--setting", action="append", default=[], metavar="KEY=VALUE",
                    help="--labtest: a setting of the lab test (its size, heights, ...)")
     p.add_argument("--n", type=int, default=5, help="--labtest: number of replicates (default 5)")
@@ -127,6 +130,7 @@ def run(args) -> int:
     if not (math.isfinite(args.tolerance) and 0 < args.tolerance < 100):
         raise UserError(f"--tolerance {args.tolerance:g}: give a relative error in % between "
                         "0 and 100")
+    args.test = args.test.replace("_", "-")     # the study's spelling, one_sample
     lab = parse_lab(args.lab, args.test)
     responses = args.response or list(lab)
     missing = [r for r in responses if r not in lab]

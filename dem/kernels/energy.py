@@ -4,7 +4,7 @@ import math
 import numpy as np
 from numba import njit
 
-from dem.kernels.walls import closest_point, to_wall_frame
+from dem.kernels.walls import WALL_ACTIVE, closest_point, to_wall_frame
 
 
 @njit(cache=True, error_model="numpy")
@@ -41,7 +41,7 @@ def hertz_elastic_energy(pos, rad, mat, start, nbr, hist, table, etype, eparam, 
         for kk in range(wstart[i], wstart[i + 1]):
             e = welem[kk]
             w = ewall[e]
-            if wstate[w, 21] == 0.0:
+            if wstate[w, WALL_ACTIVE] == 0.0:
                 continue
             px, py, pz = to_wall_frame(wstate, w, pos[i, 0], pos[i, 1], pos[i, 2])
             r = closest_point(etype[e], eparam[e], px, py, pz)

@@ -12,7 +12,7 @@ the number of threads.
 import numpy as np
 from numba import njit, prange
 
-from dem.kernels.walls import closest_point, element_boxes, to_wall_frame
+from dem.kernels.walls import WALL_ACTIVE, closest_point, element_boxes, to_wall_frame
 
 MAX_CELLS = 1 << 22
 
@@ -276,7 +276,7 @@ def _scan_walls(pos, rad, skin, etype, eparam, ewall, wstate, box, hits, nhit):
         cut = rad[i] + skin
         for e in range(ne):
             w = ewall[e]
-            if wstate[w, 21] == 0.0:
+            if wstate[w, WALL_ACTIVE] == 0.0:
                 continue
             px, py, pz = to_wall_frame(wstate, w, pos[i, 0], pos[i, 1], pos[i, 2])
             if (px < box[e, 0] - cut or px > box[e, 3] + cut or py < box[e, 1] - cut

@@ -27,6 +27,10 @@ CONE = 3
 DISK = 4
 TRIANGLE = 5
 N_PARAMS = 16
+# the wall-state row of each wall (Simulation._wstate, 24 columns): 0:3 translation, 3:12
+# rotation matrix, 12:15 rotation anchor, 15:18 angular velocity, 18:21 velocity (rad/s,
+# m/s), and this column: 1.0 while the wall is in the simulation, 0.0 after its removal time
+WALL_ACTIVE = 21
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -246,7 +250,7 @@ def wall_overlaps(pos, rad, etype, eparam, ewall, wstate):
     for i in range(n):
         for e in range(etype.shape[0]):
             w = ewall[e]
-            if wstate[w, 21] == 0.0:
+            if wstate[w, WALL_ACTIVE] == 0.0:
                 continue
             px, py, pz = to_wall_frame(wstate, w, pos[i, 0], pos[i, 1], pos[i, 2])
             r = closest_point(etype[e], eparam[e], px, py, pz)

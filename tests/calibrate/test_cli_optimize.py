@@ -74,7 +74,8 @@ def test_two_targets_default_bounds(capsys, tmp_path, surrogate):
     code, out, err = run(["optimize", path, "--factors", "X7,X8", "--response", "repose",
                           "--response", "accumulation", "--target", "repose=34.70",
                           "--target", "accumulation=29.05", "--surrogate", surrogate,
-                          "--pop", "40", "--gen", "60", "--choose", "utopia", "--json"], capsys)
+                          "--population", "40", "--generations", "60", "--compromise", "utopia",
+                          "--json"], capsys)
     assert code == 0, err
     j = json.loads(out)
     assert j["objectives"] == ["repose", "accumulation"] and j["chosen"]["rule"] == "utopia"
@@ -136,14 +137,14 @@ BASE = ["--factors", "A,B,F", "--response", "angle"]
     (BASE + ["--target", "angle=24.92", "--minimize", "angle"],
      "--minimize: 'angle' is named twice (--target and --minimize)"),
     (BASE, "no objective: give --target NAME=VALUE"),
-    (BASE + ["--target", "angle=24.92", "--choose", "knee"], "--choose knee: needs two or more"),
+    (BASE + ["--target", "angle=24.92", "--choose", "knee"], "--compromise knee: needs two or more"),
     (BASE + ["--target", "angle=24.92", "--weights", "force=1"], "'force' is not an objective"),
     (BASE + ["--target", "angle=24.92", "--choose", "utopia", "--weights", "angle=1"],
-     "--weights goes with --choose weights"),
+     "--weights goes with --compromise weights"),
     (BASE + ["--target", "angle=24.92", "--fixed", "A=0.25", "--fixed", "B=0.35",
              "--fixed", "F=5e6"], "every factor is fixed"),
     (BASE + ["--target", "angle=24.92", "--tolerance", "-1"], "--tolerance -1: give a number > 0"),
-    (BASE + ["--target", "angle=24.92", "--pop", "2"], "--pop 2: give 4 or more"),
+    (BASE + ["--target", "angle=24.92", "--pop", "2"], "--population 2: give 4 or more"),
     (BASE + ["--target", "angle=24.92", "--constraint", "angle<3", "--pop", "10"],
      "expected NAME<=VALUE or NAME>=VALUE"),
     (BASE + ["--target", "angle=24.92", "--constraint", "angle<=3", "--pop", "10", "--gen", "5"],

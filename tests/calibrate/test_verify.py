@@ -249,6 +249,10 @@ def test_cli_verify_replicates_csv(capsys, tmp_path):
     code, out, _ = run_cli(["verify", "--replicates", path, "--lab", "repose=34.7",
                             "--test", "one-sample", "--predicted", "repose=34.6"], capsys)
     assert code == 0 and "One-sample t-test" in out and "surrogate's prediction" in out
+    # the study file's spelling (verification.test: one_sample) works on the command line too
+    code, out2, _ = run_cli(["verify", "--replicates", path, "--lab", "repose=34.7",
+                             "--test", "one_sample", "--predicted", "repose=34.6"], capsys)
+    assert code == 0 and out2 == out
 
 
 @pytest.mark.parametrize("extra, message", [

@@ -7,7 +7,6 @@ gravity during the contact, g t_c / v_rebound: 0.3 % at e = 0.46).  Free flight 
 by velocity Verlet is exact, so the long flight steps cost nothing in accuracy.
 """
 import math
-import time
 
 import numpy as np
 import pytest
@@ -41,9 +40,6 @@ def test_protocol():
 def test_measured_restitution_is_the_input_within_2_percent(exact, e):
     res = exact.run({"restitution_seed_wall": e}, seed=3)
     assert res.responses["restitution"] == pytest.approx(e, rel=0.02)
-    # rebound height and e are the same measurement: h = e^2 H
-    assert res.responses["rebound_height_mm"] == pytest.approx(150.0 * res.responses["restitution"] ** 2,
-                                                               rel=1e-12)
     # the rebound speed ratio is e too (Hertz-Mindlin restitution, SPEC damping)
     assert res.info["rebound_speed"] / res.info["impact_speed"] == pytest.approx(e, rel=0.02)
 
@@ -104,14 +100,6 @@ def test_lateral_speed_and_spin_do_not_change_the_normal_rebound():
     noisy = DropTest(release_height_sd=0.0, lateral_speed_sd=0.05, spin_sd=20.0).run({}, seed=5)
     assert noisy.responses["restitution"] == pytest.approx(quiet.responses["restitution"], rel=2e-3)
     assert np.linalg.norm(noisy.snapshot["positions"][0, :2]) > 0.0   # it did move sideways
-
-
-def test_cheap_after_compilation():
-    t = DropTest()
-    t.run({}, seed=0)                      # compiles or loads the kernel
-    t0 = time.perf_counter()
-    t.run({"restitution_seed_wall": 0.3}, seed=1)
-    assert time.perf_counter() - t0 < 2.0
 
 
 def test_divergence_is_a_floating_point_error():

@@ -38,15 +38,17 @@ def test_elastic_frictionless_box_conserves_energy():
     sim = _box_of_spheres(model=dem.ContactModel(tangential="none", rolling="none"))
     sim.set_time_step(0.1)
     e0 = sim.total_energy()
-    energies = []
+    energies, contacts = [], []
     for _ in range(20):
         sim.run_steps(500)
         energies.append(sim.total_energy())
+        contacts.append(sim.n_pair_contacts + sim.n_wall_contacts)
     assert sim.stats.steps == 10_000
-    assert sim.n_pair_contacts + sim.n_wall_contacts >= 0
     drift = np.max(np.abs(np.array(energies) - e0)) / e0
     assert drift < 1e-3, drift
-    # and the test is not vacuous: the spheres collided many times
+    # and the test is not vacuous: contacts were open while the energy was sampled, and the
+    # spheres moved far enough to rebuild the lists many times
+    assert max(contacts) > 0
     assert sim.stats.rebuilds > 10
 
 
@@ -247,3 +249,18 @@ def test_bad_particles_and_walls():
         sim.run(1e-4)
     with pytest.raises(dem.DemInputError, match="radius"):
         dem.Cylinder(radius=-1.0)
+
+
+def test_state_getters_are_read_only_copies_and_the_setters_write():
+    """``sim.positions[i] = x`` would change a copy and nothing else: the getters return
+    read-only copies, so that raises; assigning the whole array changes the state."""
+    sim = dem.Simulation(gravity=(0.0, 0.0, 0.0), threads=1)
+    m = sim.add_material("m", density=1000.0, shear_modulus=1e7, poisson=0.3)
+    sim.add_spheres(m, [[0.0, 0.0, 0.0], [0.01, 0.0, 0.0]], 1e-3)
+    for name in ("positions", "velocities", "angular_velocities", "radii", "masses", "forces"):
+        with pytest.raises(ValueError, match="read-only"):
+            getattr(sim, name)[0, ...] = 1.0
+    P = np.array(sim.positions)
+    P[0, 2] = 0.005
+    sim.positions = P
+    assert sim.positions[0, 2] == 0.005
