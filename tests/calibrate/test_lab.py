@@ -11,6 +11,8 @@ from PIL import Image
 from calibrate import lab
 from calibrate.cli import main
 from calibrate.errors import UserError
+from calibrate.lab.modulus import _contact_eccentricity_sq
+from dem.shapes import seed_volume
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "studies" / "lab_example"
 
@@ -77,7 +79,7 @@ def test_axes_reduction_study_a_means(tmp_path):
     assert r.volume_of_mean_axes == pytest.approx(74.982, abs=1e-3)
     # the mean of the volumes differs (here W and T vary in opposite senses, so it is lower)
     assert r.volume.mean == pytest.approx(74.920, abs=1e-3)
-    assert r.volume.mean == pytest.approx(np.mean(lab.seed_volume(*np.array(
+    assert r.volume.mean == pytest.approx(np.mean(seed_volume(*np.array(
         [(9.32, 5.00, 4.57)] * 2 + [(9.0, 5.2, 4.4), (9.64, 4.8, 4.74)]).T)))
     assert r.sphericity.mean == pytest.approx(np.mean(np.cbrt([9.32 * 5 * 4.57] * 2 + [9 * 5.2 * 4.4, 9.64 * 4.8 * 4.74])
                                                       / np.array([9.32, 9.32, 9.0, 9.64])))
@@ -160,7 +162,7 @@ def test_asae_K_decreases_and_contact_shape_follows_hertz():
     assert all(k1 > k2 for k1, k2 in zip(K, K[1:]))
     # the contact ellipse's axis ratio b/a is close to (A/B)^(2/3) (Johnson, eq. 4.37 approx.)
     for c in (0.2, 0.5, 0.8):
-        m = lab._contact_eccentricity_sq(c)
+        m = _contact_eccentricity_sq(c)
         ratio = (1 - c) / (1 + c)  # A/B
         assert math.sqrt(1 - m) == pytest.approx(ratio ** (2 / 3), rel=0.03)
 
