@@ -1,15 +1,19 @@
 """The virtual lab tests a study can name, and the factory that builds one from settings.
 
-:data:`LABTESTS` maps a name to its class (the protocol of :mod:`dem.labtests.base`: ``name``,
-``parameters``, ``run(params, seed) -> LabResult``; optionally ``responses`` and
-``response_units``).  Entries are imported on first use, so that reading a study or a CSV
+:data:`LABTESTS` maps a name to its class, whose objects satisfy
+:class:`dem.labtests.base.LabTest` (``name``, ``parameters``, ``responses``,
+``response_units``, ``settings``, ``settings_table()``, ``run(params, seed) -> LabResult``; a
+test registered from elsewhere needs ``name``, ``parameters`` and ``run`` at least).  Entries are imported on first use, so that reading a study or a CSV
 does not load the DEM engine (Numba and its kernels); an entry whose module is missing (a
 test registered from a package that is not installed) is named as not installed.
 
 :func:`make_labtest` builds a test from two dicts:
 
 - ``settings``: what the user typed (the study's ``labtest.settings`` and ``fidelity``),
-  passed to the class's constructor, which validates them.  A key with a unit suffix is
+  passed to the class's constructor, which validates them.  ``fidelity: full`` (a preset
+  name) arrives as ``fidelity="full"``, ``fidelity: {density_scaling: 100}`` as the settings
+  it holds; every test of :mod:`dem.labtests` has the presets "full" (and "reduced" where a
+  cheaper variant means something).  A key with a unit suffix is
   converted to SI at this edge and passed without it (``drop_height_mm: 150`` ->
   ``drop_height=0.15``), see :data:`SETTING_UNITS`.  A key the constructor does not take is an
   error naming the keys it takes.
@@ -31,8 +35,12 @@ import math
 import sys
 from collections.abc import MutableMapping
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from calibrate.errors import UserError
+
+if TYPE_CHECKING:          # the DEM engine is imported on first use only
+    from dem.labtests.base import LabTest
 
 # name -> "module:Class"; modules are imported on first use only
 _LOCATIONS: dict[str, str] = {
@@ -206,7 +214,7 @@ def to_si_settings(settings: dict | None, where: str = "settings") -> dict:
     return out
 
 
-def make_labtest(name: str, settings: dict | None = None, context: dict | None = None):
+def make_labtest(name: str, settings: dict | None = None, context: dict | None = None) -> "LabTest":
     """Build lab test ``name`` from user ``settings`` (unit suffixes converted to SI) and the
     study's material ``context`` (only the keys its constructor takes are passed).
 
@@ -261,7 +269,7 @@ class LabTestRef:
     def context(self) -> dict:
         return json.loads(self.context_json)
 
-    def build(self):
+    def build(self) -> "LabTest":
         """The lab test object (see :func:`make_labtest`)."""
         return make_labtest(self.name, self.settings, self.context)
 

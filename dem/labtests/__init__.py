@@ -1,7 +1,10 @@
 """Virtual lab tests and the measurements taken on them (pile angles, ...).
 
-Each lab test is a class with ``name``, ``parameters`` and ``run(params, seed) ->
-LabResult`` (see :mod:`dem.labtests.base`):
+Each lab test is a class that satisfies :class:`LabTest` (``name``, ``parameters``,
+``responses``, ``settings_table()``, ``run(params, seed) -> LabResult``; see
+:mod:`dem.labtests.base`), with its settings and named presets (``fidelity``) on the framework
+of :mod:`dem.labtests.settings` and its defaults from the source studies' tables of
+:mod:`dem.labtests.sources`:
 
 * :class:`CylinderLift` (``"cylinder_lift"``): Study A's stacking angle;
 * :class:`SeedBox` (``"seed_box"``): Study B's repose angle in the box and accumulation angle
@@ -10,7 +13,7 @@ LabResult`` (see :mod:`dem.labtests.base`):
   bonded seed;
 * :class:`DropTest` (``"drop"``): free-drop restitution of a seed on a plate.
 """
-from dem.labtests.base import PARAMETERS, LabResult
+from dem.labtests.base import PARAMETERS, LabResult, LabTest
 from dem.labtests.compression import CompressionTest
 from dem.labtests.cylinder_lift import CylinderLift
 from dem.labtests.drop import DropTest
@@ -32,6 +35,7 @@ __all__ = [
     "DropTest",
     "SeedBox",
     "LabResult",
+    "LabTest",
     "PARAMETERS",
     "FlankFit",
     "PileAngle",

@@ -1,14 +1,18 @@
-"""What every virtual lab test returns, and the contact-parameter names it accepts.
+"""What a virtual lab test is (:class:`LabTest`), what it returns (:class:`LabResult`), and
+the contact-parameter names it may accept.
 
-A lab test is an object with ``name``, ``parameters`` (the names it accepts in ``run``)
-and ``run(params, seed) -> LabResult``: contact parameters in, named responses out (the
-simulator-as-callback pattern).  ``params`` maps names of :data:`PARAMETERS` to values in
-SI units; names left out take the test's defaults.  The same ``params`` and ``seed`` give
-the same result on the same machine.
+A lab test is an object with ``name``, ``parameters`` (the names it accepts in ``run``),
+``responses`` and their ``response_units``, its resolved ``settings`` and
+``settings_table()``, and ``run(params, seed) -> LabResult``: contact parameters in, named
+responses out (the simulator-as-callback pattern).  ``params`` maps names of
+:data:`PARAMETERS` to values in SI units; names left out take the test's settings.  The
+same ``params`` and ``seed`` give the same result on the same machine.  The four tests of
+this package build their settings with :mod:`dem.labtests.settings`.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
@@ -76,3 +80,26 @@ def check_params(params: dict, accepted, test_name: str) -> dict[str, float]:
             raise DemInputError(f"lab test {test_name!r}: parameter {k!r} = {v!r} must be finite")
         out[k] = x
     return out
+
+
+@runtime_checkable
+class LabTest(Protocol):
+    """The protocol every lab test satisfies (``isinstance(test, LabTest)`` checks the names).
+
+    Constructed as ``Cls(fidelity="full", **settings)``: ``fidelity`` a preset name of the
+    class's ``PRESETS`` or a dict of settings; the settings are the class's ``SETTINGS``.
+    """
+
+    name: str
+    parameters: tuple[str, ...]
+    responses: tuple[str, ...]
+    response_units: dict[str, str]
+    settings: dict
+
+    def settings_table(self) -> list[tuple]:
+        """(name, default, reduced, unit, meaning) of every setting."""
+        ...
+
+    def run(self, params: dict | None = None, seed: int = 0) -> LabResult:
+        """One virtual test: parameters in (SI), a :class:`LabResult` out."""
+        ...

@@ -111,65 +111,120 @@ import numpy as np
 
 from dem.bonded import Ellipsoid, MeshShape, build_bonded_seed, PACKINGS
 from dem.errors import DemInputError
-from dem.labtests.base import LabResult, check_params
+from dem.labtests.base import LabResult
+from dem.labtests.settings import (
+    CONTACT_PARAMETERS,
+    Setting,
+    SettingsMixin,
+    check_axes,
+    common,
+    contact_settings,
+    rolling_settings,
+    seed_settings,
+    wall_settings,
+)
+from dem.labtests.sources import STEEL, STUDY_A
 from dem.simulation import Simulation
 from dem.walls import Plane
 
-__all__ = ["CompressionTest", "DEFAULTS", "ORIENTATIONS"]
+__all__ = ["CompressionTest", "DEFAULTS", "ORIENTATIONS", "SETTINGS", "PRESETS"]
 
-# Study A (SPEC): the calibrated crushing optimum D, E and H (H as the bonded-disk radius,
-# see the module docstring), the critical stresses at the middle of their ranges, the calibrated
-# seed-seed restitution and friction, rolling friction at the middle of its range, the
-# measured seed-steel coefficients, the modulus as the shear modulus, Poisson 0.19.
-DEFAULTS: dict[str, float] = {
-    "bond_normal_stiffness": 1.25e9,      # N/m^3 (D)
-    "bond_shear_stiffness": 7.57e8,       # N/m^3 (E)
-    "bond_normal_strength": 4.5e6,        # Pa (F, middle of 3e6-6e6)
-    "bond_shear_strength": 3.0e6,         # Pa (G, middle of 2e6-4e6)
-    "bond_radius": 0.727e-3,              # m (H: the bonded-disk radius R_B)
-    "restitution_seed_seed": 0.207,
-    "friction_seed_seed": 0.388,
-    "rolling_friction_seed_seed": 0.195,
-    "restitution_seed_wall": 0.46,
-    "friction_seed_wall": 0.51,
-    "rolling_friction_seed_wall": 0.21,
-    "seed_shear_modulus": 1.32e7,         # Pa
-    "seed_poisson": 0.19,
-}
-# accepted without a fixed default: the formation distance (centre distance below which
-# bonds form; default 2 r (1 + 0.05), touching elements) or instead the contact radius
-# (formation distance = 2 x contact radius, the other reading of H), and the element density
-# (default: density compensation of seed_real_density)
-_OPTIONAL = ("bond_formation_distance", "bond_contact_radius", "seed_density")
 TOUCHING = 1.05            # default formation distance / (2 r)
 
 # which seed axis is vertical (compressed): flat = thickness (the seed lies on its broad
 # face, as on the lab's plate), side = width, end = length
 ORIENTATIONS = {"flat": 2, "side": 1, "end": 0}
 
+_BONDS = ("bond_normal_stiffness", "bond_shear_stiffness", "bond_normal_strength",
+          "bond_shear_strength", "bond_radius")
+_SEED = tuple(k for k in CONTACT_PARAMETERS if k != "seed_density")
+# accepted without a fixed default: the formation distance (centre distance below which
+# bonds form; default 2 r (1 + 0.05), touching elements) or instead the contact radius
+# (formation distance = 2 x contact radius, the other reading of H), and the element density
+# (default: density compensation of seed_real_density)
+_OPTIONAL = ("bond_formation_distance", "bond_contact_radius", "seed_density")
 
-def _num(name, value, lo=None, hi=None, lo_open=True, hi_open=False):
-    try:
-        x = float(value)
-    except (TypeError, ValueError, OverflowError):
-        raise DemInputError(f"compression test: {name} = {value!r} is not a number") from None
-    bad = not math.isfinite(x)
-    if lo is not None:
-        bad |= (x <= lo) if lo_open else (x < lo)
-    if hi is not None:
-        bad |= (x >= hi) if hi_open else (x > hi)
-    if bad:
-        lo_s = "" if lo is None else f"{'>' if lo_open else '>='} {lo:g}"
-        hi_s = "" if hi is None else f"{'<' if hi_open else '<='} {hi:g}"
-        rng = " and ".join(s for s in (lo_s, hi_s) if s)
-        raise DemInputError(f"compression test: {name} = {value!r} must be finite" + (f" and {rng}" if rng else ""))
-    return x
+SETTINGS: dict[str, Setting] = {
+    "element_radius": Setting(STUDY_A.value("element_radius"), "m", "radius of the bonded "
+                              f"elements ({STUDY_A.note('element_radius')})"),
+    "packing": Setting("fcc", "-", "packing of the elements (see dem.bonded)", "choice",
+                       choices=PACKINGS),
+    **seed_settings(STUDY_A, population=False),
+    "shape_stl": Setting(None, "-", "a closed STL surface of the seed instead of the "
+                         "ellipsoid (x along its length, z its thickness)", "str?"),
+    "stl_scale": Setting(1.0e-3, "m", "factor from the STL's unit to metres"),
+    "orientation": Setting("flat", "-", "compressed axis: flat = the thickness (the seed lies "
+                           "on its broad face), side = the width, end = the length", "choice",
+                           choices=tuple(ORIENTATIONS)),
+    "platen_speed": Setting(STUDY_A.value("platen_speed"), "m/s", "platen speed "
+                            f"({STUDY_A.note('platen_speed')})", hi=10.0),
+    "crush_displacement": Setting(STUDY_A.value("crush_displacement"), "m", "the displacement "
+                                  "whose force is crushing_force "
+                                  f"({STUDY_A.note('crush_displacement')})"),
+    "final_displacement": Setting(2.0e-3, "m", "platen travel at the end (>= "
+                                  "crush_displacement, < 95 % of the seed's height)"),
+    **common("time_step_fraction"),
+    "bond_step_fraction": Setting(0.8, "-", "the step is at most this fraction of the "
+                                  "critical step of the bonds and of the contacts at the "
+                                  "overlaps reached", hi=1.0),
+    "bond_damping": Setting(0.0, "-", "viscous damping ratio of the bond springs (0 = SPEC's "
+                            "elastic law)", lo=0.0, hi=1.0, lo_open=False),
+    # the measured density: the elements' density is compensated from it (the bonded fill
+    # has voids), as Study A raised 954 to 1063 kg/m^3 for its 440 spheres
+    "seed_real_density": Setting(STUDY_A.value("seed_density"), "kg/m^3", "density of the "
+                                 "real seed; the elements get rho V / (n 4/3 pi r^3) unless "
+                                 f"seed_density is given ({STUDY_A.note('seed_density')})"),
+    "seed_volume": Setting(None, "m^3", "volume of the real seed for the compensation (None: "
+                           "the shape's)", "float?"),
+    "density_scaling": Setting(1.0, "-", "fidelity: mass scaling factor on the elements' "
+                               "density (gravity / the same factor keeps the seed's weight); "
+                               "1 = real masses", lo=1.0, hi=1e8, lo_open=False),
+    **wall_settings(STEEL),
+    # "epsd" (type C): SPEC's type A "constant_torque" chatters in a compressed packing (see
+    # the module docstring)
+    **rolling_settings(STUDY_A, model="epsd"),
+    "seed_volume_cv": Setting(0.0, "-", "relative sd of the seed's volume (0: every run "
+                              "crushes the seed of the mean axes)", lo=0.0, hi=0.3,
+                              lo_open=False),
+    "curve_resolution": Setting(2.0e-5, "m", "displacement step of the recorded curve (at "
+                                "most 10 % of final_displacement)"),
+    "failure_drop": Setting(0.1, "-", "a force drop of this fraction below the running peak "
+                            "is a major failure", hi=1.0, hi_open=True),
+    "gravity": Setting(9.81, "m/s^2", "gravity, downwards (0: none)", lo=0.0, lo_open=False,
+                       hi=100.0),
+    **common("threads"),
+    **contact_settings(STUDY_A, _SEED + _BONDS,
+                       bond_radius="bonded-disk radius R_B of a parallel bond (Study A's H)"),
+    "bond_formation_distance": Setting(None, "m", "bonds form between elements whose centres "
+                                       "are closer (None: 2 x 1.05 element radii, touching)",
+                                       "float?"),
+    "bond_contact_radius": Setting(None, "m", "instead of bond_formation_distance: half of it "
+                                   "(the contact-radius reading of a 'bond radius')", "float?"),
+    "seed_density": Setting(None, "kg/m^3", "density of the elements (None: compensated from "
+                            "seed_real_density)", "float?"),
+}
+
+# Study A's defaults of the run's parameters (seed_density and the formation distance have
+# none: they follow from seed_real_density and the element radius)
+DEFAULTS: dict[str, float] = {k: SETTINGS[k].default for k in _BONDS + _SEED}
+
+PRESETS: dict[str, dict] = {
+    "full": {},
+    # mass scaling, the usual quasi-static speed-up: at full resolution and 1 mm/s the run
+    # takes 68.5 instead of 572 s and the force at 2 mm moves by 0.002 % (kinetic energy /
+    # platen work 4e-6; benchmarks/bench_crush.py); studies/cottonseed_crush.yaml runs so
+    "reduced": {"density_scaling": 100.0},
+}
 
 
-class CompressionTest:
+class CompressionTest(SettingsMixin):
     """Virtual uniaxial compression of one bonded seed between a steel plate and a platen.
 
-    Settings (SI; a study may type them with unit suffixes, ``platen_speed_mm_s: 1``):
+    ``CompressionTest(fidelity="full", **settings)``: every entry of :data:`SETTINGS` (SI; a
+    study may type them with unit suffixes, ``platen_speed_mm_s: 1``); ``fidelity="reduced"``
+    is mass scaling by 100 (:data:`PRESETS`).  The parameters of :attr:`parameters` are
+    settings too: their values are those a run takes when its ``params`` leave them out.
+    Among the settings:
 
     element_radius: radius of the bonded elements (m), Study A 0.35 mm.
     packing: "fcc", "hcp" or "random" (see :mod:`dem.bonded`).
@@ -216,81 +271,34 @@ class CompressionTest:
                       "stiffness_n_per_mm": "N/mm", "bonds_broken_at_crush": "-",
                       "bonds_broken_fraction": "-", "kinetic_energy_ratio": "-"}
 
-    def __init__(self, element_radius: float = 0.35e-3, packing: str = "fcc",
-                 seed_length: float = 9.32e-3, seed_width: float = 5.00e-3,
-                 seed_thickness: float = 4.57e-3, shape_stl: str | None = None,
-                 stl_scale: float = 1.0e-3, orientation: str = "flat",
-                 platen_speed: float = 1.0e-3, crush_displacement: float = 2.0e-3,
-                 final_displacement: float = 2.0e-3, time_step_fraction: float = 0.2,
-                 bond_step_fraction: float = 0.8, bond_damping: float = 0.0,
-                 seed_real_density: float = 954.0, seed_volume: float | None = None,
-                 density_scaling: float = 1.0, wall_density: float = 7800.0,
-                 wall_shear_modulus: float = 7.9e10, wall_poisson: float = 0.3,
-                 rolling_model: str = "epsd", curve_resolution: float = 2.0e-5,
-                 failure_drop: float = 0.1, gravity: float = 9.81, threads: int | None = 1,
-                 seed_volume_cv: float = 0.0):
-        self.element_radius = _num("element_radius", element_radius, lo=0.0)
-        if packing not in PACKINGS:
-            raise DemInputError(f"compression test: packing = {packing!r} must be one of "
-                                f"{', '.join(PACKINGS)}")
-        self.packing = packing
-        if shape_stl is None:
-            L = _num("seed_length", seed_length, lo=0.0)
-            W = _num("seed_width", seed_width, lo=0.0)
-            T = _num("seed_thickness", seed_thickness, lo=0.0)
-            if W > L or T > L:
-                raise DemInputError(f"compression test: seed_length = {seed_length!r} m must be "
-                                    f"the longest axis (width {seed_width!r}, thickness "
-                                    f"{seed_thickness!r} m)")
-            self.shape = Ellipsoid(L, W, T)
+    SETTINGS = SETTINGS
+    PRESETS = PRESETS
+
+    def __init__(self, fidelity: str | dict = "full", **settings):
+        s = self._resolve(fidelity, settings)
+        for k, v in s.items():
+            if k not in self.parameters:
+                setattr(self, k, v)
+        if s["shape_stl"] is None:
+            check_axes(self.name, s)
+            self.shape = Ellipsoid(s["seed_length"], s["seed_width"], s["seed_thickness"])
         else:
-            self.shape = MeshShape.from_stl(shape_stl, _num("stl_scale", stl_scale, lo=0.0))
-        self.shape_stl = shape_stl
-        self._stl_scale = stl_scale
-        self.seed_volume_cv = _num("seed_volume_cv", seed_volume_cv, lo=0.0, lo_open=False,
-                                   hi=0.3)
-        if orientation not in ORIENTATIONS:
-            raise DemInputError(f"compression test: orientation = {orientation!r} must be one of "
-                                f"{', '.join(ORIENTATIONS)} (flat: the thickness is compressed)")
-        self.orientation = orientation
-        self.platen_speed = _num("platen_speed", platen_speed, lo=0.0, hi=10.0)
-        self.crush_displacement = _num("crush_displacement", crush_displacement, lo=0.0)
-        self.final_displacement = _num("final_displacement", final_displacement, lo=0.0)
+            self.shape = MeshShape.from_stl(s["shape_stl"], s["stl_scale"])
+        self._stl_scale = s["stl_scale"]
         if self.final_displacement < self.crush_displacement * (1 - 1e-12):
             raise DemInputError(
-                f"compression test: final_displacement = {final_displacement!r} m must be >= "
-                f"crush_displacement = {crush_displacement!r} m")
-        height = float(np.ptp(self.shape.bounds, axis=0)[ORIENTATIONS[orientation]])
+                f"{self.name}: final_displacement = {self.final_displacement!r} m must be >= "
+                f"crush_displacement = {self.crush_displacement!r} m")
+        height = float(np.ptp(self.shape.bounds, axis=0)[ORIENTATIONS[self.orientation]])
         if self.final_displacement >= 0.95 * height:
             raise DemInputError(
-                f"compression test: final_displacement = {final_displacement!r} m must be below "
+                f"{self.name}: final_displacement = {self.final_displacement!r} m must be below "
                 f"95 % of the seed's height in the compressed direction ({height:.4g} m)")
-        self.time_step_fraction = _num("time_step_fraction", time_step_fraction, lo=0.0, hi=1.0)
-        self.bond_step_fraction = _num("bond_step_fraction", bond_step_fraction, lo=0.0, hi=1.0)
-        self.bond_damping = _num("bond_damping", bond_damping, lo=0.0, hi=1.0, lo_open=False)
-        self.seed_real_density = _num("seed_real_density", seed_real_density, lo=0.0)
-        self.seed_volume = None if seed_volume is None else _num("seed_volume", seed_volume, lo=0.0)
-        self.density_scaling = _num("density_scaling", density_scaling, lo=1.0, lo_open=False,
-                                    hi=1e8)
-        self.wall_density = _num("wall_density", wall_density, lo=0.0)
-        self.wall_shear_modulus = _num("wall_shear_modulus", wall_shear_modulus, lo=0.0)
-        self.wall_poisson = _num("wall_poisson", wall_poisson, lo=0.0, hi=0.5, lo_open=False,
-                                 hi_open=True)
-        from dem.contact_model import ContactModel
-        if not isinstance(rolling_model, str):
-            raise DemInputError(f"compression test: rolling_model = {rolling_model!r} must be a name")
-        ContactModel(rolling=rolling_model)
-        self.rolling_model = rolling_model
-        self.curve_resolution = _num("curve_resolution", curve_resolution, lo=0.0,
-                                     hi=0.1 * self.final_displacement)
-        self.failure_drop = _num("failure_drop", failure_drop, lo=0.0, hi=1.0, hi_open=True)
-        self.gravity = _num("gravity", gravity, lo=0.0, lo_open=False, hi=100.0)
-        if threads is not None:
-            t = _num("threads", threads, lo=0.0, hi=4096)
-            if not t.is_integer():
-                raise DemInputError(f"compression test: threads = {threads!r} must be a whole number")
-            threads = int(t)
-        self.threads = threads
+        if self.curve_resolution > 0.1 * self.final_displacement:
+            raise DemInputError(
+                f"{self.name}: curve_resolution = {self.curve_resolution!r} is outside the "
+                f"allowed range (0, {0.1 * self.final_displacement:.6g}] m (10 % of "
+                "final_displacement)")
         self._seeds: dict = {}
         # fail early on a radius that cannot fill the shape
         self.bonded_seed(2.0 * TOUCHING * self.element_radius, seed=0)
@@ -335,7 +343,7 @@ class CompressionTest:
             r = self.element_radius
             if formation_distance < 2.0 * r * 0.99 and self.packing != "random":
                 raise DemInputError(
-                    f"compression test: bond formation distance {formation_distance:.4g} m "
+                    f"{self.name}: bond formation distance {formation_distance:.4g} m "
                     f"(contact radius {0.5 * formation_distance:.4g} m) forms no bond between "
                     f"elements of radius {r:.4g} m; it must be >= {2 * r * 0.99:.4g} m "
                     f"(contact radius >= {r * 0.99:.4g} m)")
@@ -372,31 +380,21 @@ class CompressionTest:
         curves "force_displacement" (m, N), "support_force" (m, N), "bonds_broken" (m,
         count), "kinetic_energy" (m, J); info: run facts."""
         t_start = _time.perf_counter()
-        user = check_params(params, self.parameters, self.name)
-        p = dict(DEFAULTS)
-        p.update(user)
-        if "bond_formation_distance" in user and "bond_contact_radius" in user:
+        p, _ = self._run_settings(params)
+        if p["bond_formation_distance"] is not None and p["bond_contact_radius"] is not None:
             raise DemInputError(
-                "compression test: give bond_formation_distance (centre distance) or "
+                f"{self.name}: give bond_formation_distance (centre distance) or "
                 "bond_contact_radius (half of it), not both")
         r = self.element_radius
-        if "bond_formation_distance" in user:
-            fd = _num("bond_formation_distance", user["bond_formation_distance"], lo=0.0)
-        elif "bond_contact_radius" in user:
-            fd = 2.0 * _num("bond_contact_radius", user["bond_contact_radius"], lo=0.0)
+        if p["bond_formation_distance"] is not None:
+            fd = p["bond_formation_distance"]
+        elif p["bond_contact_radius"] is not None:
+            fd = 2.0 * p["bond_contact_radius"]
         else:
             fd = 2.0 * TOUCHING * r
-        rb = _num("bond_radius", p["bond_radius"], lo=0.0)
-        for k in ("restitution_seed_seed", "restitution_seed_wall"):
-            _num(k, p[k], lo=0.0, hi=1.0)
-        for k in ("friction_seed_seed", "friction_seed_wall", "rolling_friction_seed_seed",
-                  "rolling_friction_seed_wall"):
-            _num(k, p[k], lo=0.0, lo_open=False)
-        _num("seed_shear_modulus", p["seed_shear_modulus"], lo=0.0)
-        _num("seed_poisson", p["seed_poisson"], lo=0.0, hi=0.5, lo_open=False, hi_open=True)
+        rb = p["bond_radius"]
         bs = self.bonded_seed(fd, seed)
-        rho_e = _num("seed_density", p["seed_density"], lo=0.0) if "seed_density" in p \
-            else bs.element_density
+        rho_e = p["seed_density"] if p["seed_density"] is not None else bs.element_density
         rho_sim = rho_e * self.density_scaling
 
         # mass scaling scales inertia only: gravity / factor keeps the seed's real weight
@@ -409,10 +407,11 @@ class CompressionTest:
         sim.set_interaction(mseed, mseed, restitution=p["restitution_seed_seed"],
                             friction=p["friction_seed_seed"],
                             rolling_friction=p["rolling_friction_seed_seed"],
-                            rolling_model=self.rolling_model)
+                            rolling_model=self.rolling_model, rolling_lever=self.rolling_lever)
         sim.set_interaction(mseed, mwall, restitution=p["restitution_seed_wall"],
                             friction=p["friction_seed_wall"],
-                            rolling_friction=p["rolling_friction_seed_wall"])
+                            rolling_friction=p["rolling_friction_seed_wall"],
+                            rolling_lever=self.rolling_lever)
         P = self._placed_centres(bs)
         idx = sim.add_spheres(mseed, positions=P, radii=r)
         bond = dict(normal_stiffness=p["bond_normal_stiffness"],
@@ -424,7 +423,7 @@ class CompressionTest:
             if bs.n_bonds:
                 sim.add_bond(idx[bs.pairs[:, 0]], idx[bs.pairs[:, 1]], **bond)
         except DemInputError as exc:
-            raise DemInputError(f"compression test: {exc}") from None
+            raise DemInputError(f"{self.name}: {exc}") from None
         top = float(P[:, 2].max() + r)
         sim.add_wall(Plane(point=(0.0, 0.0, 0.0), normal=(0.0, 0.0, 1.0)), mwall, name="plate")
         platen = sim.add_wall(Plane(point=(0.0, 0.0, top), normal=(0.0, 0.0, -1.0)), mwall,

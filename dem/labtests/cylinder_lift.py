@@ -35,96 +35,55 @@ import time
 import numpy as np
 
 import dem
-from dem.contact.rolling import ROLLING_LAWS
 from dem.errors import DemInputError
-from dem.labtests.base import LabResult, check_params
+from dem.labtests.base import LabResult
 from dem.labtests.measure import angle_figure_png, measure_pile_angle
 from dem.labtests.seeds import (
-    SKIN_FACTOR,
-    SORT_INTERVAL,
     SeedModel,
-    Setting,
     add_seeds,
     body_index,
-    contact_setting_specs,
     draw_orientations,
     draw_scales,
     pour_column,
-    resolve_settings,
     seed_masses,
-    settings_table,
-    sort_while_running,
     sub_seeds,
 )
+from dem.labtests.settings import (
+    CONTACT_PARAMETERS,
+    Setting,
+    SettingsMixin,
+    common,
+    contact_settings,
+    rolling_settings,
+    seed_settings,
+    sort_while_running,
+    wall_settings,
+)
+from dem.labtests.sources import STEEL, STUDY_A
 
-# Study A: the calibrated seed-seed restitution and friction (0.207, 0.388), rolling friction
-# at the middle of its range (0.13-0.26), the measured seed-steel coefficients, the real seed
-# density (the model seed has the ellipsoid's volume, so no density compensation; see
-# seeds.py), the modulus as the shear modulus (SPEC), Poisson 0.19.
-_CONTACT_DEFAULTS = {
-    "restitution_seed_seed": 0.207,
-    "friction_seed_seed": 0.388,
-    "rolling_friction_seed_seed": 0.195,
-    "restitution_seed_wall": 0.46,
-    "friction_seed_wall": 0.51,
-    "rolling_friction_seed_wall": 0.21,
-    "seed_shear_modulus": 1.32e7,
-    "seed_poisson": 0.19,
-    "seed_density": 954.0,
-}
-
+# Study A's device, seed and contacts.  The seed's density is the measured 954 kg/m^3: the
+# rigid model seed has the ellipsoid's volume, the seed's own, so no density compensation
+# (see dem/labtests/sources.py).
 SETTINGS: dict[str, Setting] = {
-    "cylinder_diameter": Setting(0.050, "m", "inner diameter of the cylinder"),
-    "cylinder_height": Setting(0.150, "m", "height of the cylinder (the settled fill must fit)"),
-    "seed_mass": Setting(0.100, "kg", "mass of seed poured into the cylinder"),
-    "lift_speed": Setting(0.05, "m/s", "speed at which the cylinder is lifted"),
-    "seed_length": Setting(9.32e-3, "m", "length L of the mean seed"),
-    "seed_width": Setting(5.00e-3, "m", "width W of the mean seed"),
-    "seed_thickness": Setting(4.57e-3, "m", "thickness T of the mean seed"),
-    "seed_volume_mean": Setting(75.13e-9, "m^3", "mean seed volume (normal distribution)"),
-    "seed_volume_sd": Setting(9.56e-9, "m^3", "standard deviation of the seed volume", lo=0.0,
-                              lo_open=False),
-    "volume_truncate": Setting(3.0, "sd", "volume distribution truncated at +/- this many sd"),
-    "n_spheres": Setting(5, "-", "spheres per seed: 1 = one sphere of the model seed's volume, "
-                         ">= 2 = rigid multi-sphere seed", "int", 1, 40),
-    "keep_seed_mass": Setting(False, "-", "seed mass = density x SPEC formula volume (True) "
-                              "or x the model seed's (ellipsoid) volume (False); see seeds.py",
-                              "bool"),
-    "wall_density": Setting(7800.0, "kg/m^3", "density of the steel cylinder and plate"),
-    "wall_shear_modulus": Setting(7.9e10, "Pa", "shear modulus of the steel"),
-    "wall_poisson": Setting(0.30, "-", "Poisson's ratio of the steel", lo=0.0, hi=0.5,
-                            lo_open=False, hi_open=True),
-    "rolling_model": Setting("constant_torque", "-", "rolling-friction law (SPEC: constant "
-                             "directional torque)", "choice",
-                             choices=tuple(ROLLING_LAWS)),
-    "rolling_lever": Setting(0.35e-3, "m", "lever of the 'constant_torque_fixed' rolling law "
-                             "(Study A's DEM seed: bonded elements of 0.35 mm)"),
-    "mass_scale": Setting(1.0, "-", "fidelity: fraction of seed_mass simulated", hi=1.0),
-    "shear_modulus_scale": Setting(1.0, "-", "fidelity: factor on the seed shear modulus "
-                                   "(< 1: softer seeds, larger time step)", hi=1.0),
-    "time_step_fraction": Setting(0.2, "-", "fidelity: time step as a fraction of the Rayleigh "
-                                  "time of the smallest element", hi=1.0),
-    "settle_speed": Setting(0.005, "m/s", "settled when the kinetic energy is below that of "
-                            "every seed moving at this speed (two checks in a row)"),
-    "check_interval": Setting(0.01, "s", "interval of the settling and lift checks"),
+    "cylinder_diameter": Setting(STUDY_A.value("cylinder_diameter"), "m", "inner diameter of "
+                                 f"the cylinder ({STUDY_A.note('cylinder_diameter')})"),
+    "cylinder_height": Setting(STUDY_A.value("cylinder_height"), "m", "height of the cylinder "
+                               "(the settled fill must fit)"),
+    "seed_mass": Setting(STUDY_A.value("seed_mass"), "kg", "mass of seed poured into the "
+                         f"cylinder ({STUDY_A.note('seed_mass')})"),
+    "lift_speed": Setting(STUDY_A.value("lift_speed"), "m/s", "speed at which the cylinder is "
+                          f"lifted ({STUDY_A.note('lift_speed')})"),
+    **seed_settings(STUDY_A),
+    **wall_settings(STEEL),
+    **rolling_settings(STUDY_A),
+    **common("mass_scale", "shear_modulus_scale", "time_step_fraction", "settle_speed",
+             "check_interval"),
     "fill_time_cap": Setting(1.5, "s", "longest simulated time for the fill to settle"),
     "pile_time_cap": Setting(2.0, "s", "longest simulated time for the pile to settle"),
-    "pour_solid_fraction": Setting(0.2, "-", "solid fraction of the loose column the seeds "
-                                   "start from", hi=0.4),
-    "pixel_size": Setting(2.5e-4, "m", "pixel size of the rendered side views"),
-    "azimuths": Setting((0.0, 45.0, 90.0, 135.0), "deg", "viewing directions of the side views",
-                        "floats", -360.0, 360.0, False, False),
-    "apex_exclude": Setting(0.15, "-", "fraction of each flank's width left out at the apex",
-                            lo=0.0, hi=0.5, lo_open=False, hi_open=True),
-    "toe_exclude": Setting(0.15, "-", "fraction of each flank's width left out at the toe",
-                           lo=0.0, hi=0.5, lo_open=False, hi_open=True),
-    "skin_factor": SKIN_FACTOR,
-    "sort_interval": SORT_INTERVAL,
-    "threads": Setting(1, "-", "Numba threads of the run (1: runs go in parallel processes, "
-                       "and OpenMP threads spin on a shared machine; None: Numba's default)",
-                       "int?", 1, 256),
+    **common("pour_solid_fraction", "pixel_size", "azimuths", "apex_exclude", "toe_exclude",
+             "skin_factor", "sort_interval", "threads"),
+    **contact_settings(STUDY_A),
 }
-SETTINGS.update(contact_setting_specs(_CONTACT_DEFAULTS))
 
 # the quickstart's fidelity: fewer spheres per seed, half the mass, a ten times softer seed
 # (time step x 3.2); each run under 20 s on the 2-core machine (see benchmarks/bench_labtests.py)
@@ -135,7 +94,7 @@ PRESETS: dict[str, dict] = {
 }
 
 
-class CylinderLift:
+class CylinderLift(SettingsMixin):
     """Cylinder-lift stacking-angle test (Study A); see the module docstring.
 
     ``CylinderLift(fidelity="full", **settings)``: every entry of :data:`SETTINGS` may be
@@ -146,14 +105,14 @@ class CylinderLift:
     """
 
     name = "cylinder_lift"
-    parameters = tuple(_CONTACT_DEFAULTS)
+    parameters = CONTACT_PARAMETERS
+    SETTINGS = SETTINGS
+    PRESETS = PRESETS
     responses = ("stacking_angle", "stacking_angle_sd")
     response_units = {"stacking_angle": "deg", "stacking_angle_sd": "deg"}
 
-    def __init__(self, fidelity: str = "full", **settings):
-        self.fidelity = fidelity
-        self.settings = resolve_settings(self.name, SETTINGS, PRESETS, fidelity, settings)
-        s = self.settings
+    def __init__(self, fidelity: str | dict = "full", **settings):
+        s = self._resolve(fidelity, settings)
         self.seed_model = SeedModel(s["seed_length"], s["seed_width"], s["seed_thickness"],
                                     s["seed_volume_mean"], s["seed_volume_sd"], s["n_spheres"],
                                     s["volume_truncate"], s["keep_seed_mass"]).validate(self.name)
@@ -187,10 +146,6 @@ class CylinderLift:
                 f"{s['cylinder_height']:g} m) even at a solid fraction of {self.MAX_SOLID_FRACTION}; "
                 f"allowed range (0, {m_max:.4g}] kg at seed density {density:g} kg/m^3")
 
-    def settings_table(self) -> list[tuple]:
-        """(name, default, reduced, unit, meaning) of every setting."""
-        return settings_table(SETTINGS, PRESETS)
-
     def __repr__(self):
         return f"CylinderLift(fidelity={self.fidelity!r})"
 
@@ -198,10 +153,7 @@ class CylinderLift:
     def run(self, params: dict | None = None, seed: int = 0) -> LabResult:
         """One virtual test: contact parameters in (SI), stacking angle out (deg)."""
         t_wall = time.perf_counter()
-        given = check_params(params, self.parameters, self.name)
-        s = dict(self.settings)
-        for k, v in given.items():
-            s[k] = SETTINGS[k].check(self.name, k, v)
+        s, given = self._run_settings(params)
         if "seed_density" in given:
             self._check_mass_fits(s["seed_density"])
         seeds = sub_seeds(seed, 3)

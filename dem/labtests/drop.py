@@ -39,40 +39,70 @@ import time as _time
 import numpy as np
 
 from dem.errors import DemInputError
-from dem.labtests.base import LabResult, check_params
+from dem.labtests.base import LabResult
+from dem.labtests.settings import (
+    Setting,
+    SettingsMixin,
+    check_axes,
+    common,
+    contact_settings,
+    rolling_settings,
+    seed_settings,
+    wall_settings,
+)
+from dem.labtests.sources import STEEL, STUDY_A
 from dem.shapes import seed_volume
 from dem.simulation import Simulation
 from dem.walls import Plane
 
-__all__ = ["DropTest"]
+__all__ = ["DropTest", "DEFAULTS", "SETTINGS", "PRESETS"]
 
 # fewer steps than this across the contact give a rebound that means nothing (numerically
 # broken, like a divergence): the run fails instead of reporting it
 MIN_CONTACT_STEPS = 10
 
-# Study A's bare cotton seed on steel (SPEC): the values a run takes for parameters left out
-DEFAULTS = {
-    "restitution_seed_wall": 0.46,
-    "friction_seed_wall": 0.51,
-    "rolling_friction_seed_wall": 0.21,
-    "seed_shear_modulus": 1.32e7,     # Pa
-    "seed_poisson": 0.19,
-    "seed_density": 1063.0,           # kg/m^3 (the multi-sphere model's density)
+PARAMETERS = ("restitution_seed_wall", "friction_seed_wall", "rolling_friction_seed_wall",
+              "seed_shear_modulus", "seed_poisson", "seed_density")
+
+SETTINGS: dict[str, Setting] = {
+    **seed_settings(STUDY_A, population=False),
+    "drop_height": Setting(STUDY_A.value("drop_height"), "m", "H, height of the sphere's "
+                           f"bottom above the plate at release ({STUDY_A.note('drop_height')})"),
+    **wall_settings(STEEL),
+    "lateral_speed_sd": Setting(0.02, "m/s", "sd of the release's lateral velocity, per "
+                                "horizontal axis", lo=0.0, lo_open=False),
+    "spin_sd": Setting(5.0, "rad/s", "sd of the release's spin, per axis", lo=0.0, lo_open=False),
+    "release_height_sd": Setting(1.0e-3, "m", "sd of the release height (at most 10 % of "
+                                 "drop_height; e is computed with the nominal H)", lo=0.0,
+                                 lo_open=False),
+    **common("time_step_fraction", time_step_fraction=0.02),
+    **rolling_settings(STUDY_A),
+    **common("threads"),
+    # The seed is one solid sphere of the formula volume: the measured density, 954 kg/m^3,
+    # gives it the mass of the seed its volume stands for (1063 is the density of Study A's
+    # 440-sphere fill; see dem/labtests/sources.py).  The restitution does not depend on it.
+    **contact_settings(STUDY_A, PARAMETERS, seed_density="density of the seed (mass = "
+                       "density x the sphere's volume)"),
 }
+SETTINGS["time_step_fraction"] = SETTINGS["time_step_fraction"].but(
+    meaning="fidelity: time step during the contact as a fraction of the Rayleigh time (the "
+    "free flight takes steps near the Rayleigh time: exact for a constant force)")
+SETTINGS["threads"] = SETTINGS["threads"].but(
+    meaning="Numba threads of the simulation (1: one sphere has nothing to share out; None: "
+    "Numba's setting)")
+
+# the values a run takes for parameters left out
+DEFAULTS = {k: SETTINGS[k].default for k in PARAMETERS}
+
+# the drop has nothing to reduce: a run takes a few hundredths of a second
+PRESETS: dict[str, dict] = {"full": {}}
 
 
-def _positive(name, value, allow_zero=False):
-    try:
-        x = float(value)
-    except (TypeError, ValueError, OverflowError):
-        raise DemInputError(f"drop test: {name} = {value!r} is not a number") from None
-    if not math.isfinite(x) or (x < 0 if allow_zero else x <= 0):
-        raise DemInputError(f"drop test: {name} = {value!r} must be {'>= 0' if allow_zero else '> 0'}")
-    return x
-
-
-class DropTest:
+class DropTest(SettingsMixin):
     """Virtual free-drop restitution test of one seed on a plate.
+
+    ``DropTest(fidelity="full", **settings)``: every entry of :data:`SETTINGS` (SI units),
+    among them:
 
     seed_length, seed_width, seed_thickness: the seed's axes (m), Study A's by default; the
         sphere dropped has the volume of these axes (SPEC's seed-volume formula).
@@ -85,58 +115,33 @@ class DropTest:
     rolling_model: rolling-friction law of the contact ("constant_torque" = SPEC's type A).
     threads: Numba threads of the simulation (default 1: one sphere has nothing to share out;
         None: Numba's setting).
+
+    The contact parameters (:attr:`parameters`) are settings too: their defaults are the
+    values a run takes for those its ``params`` leave out.
     """
 
     name = "drop"
-    parameters = tuple(DEFAULTS)
+    parameters = PARAMETERS
     responses = ("restitution", "rebound_height_mm")
     response_units = {"restitution": "-", "rebound_height_mm": "mm"}
+    SETTINGS = SETTINGS
+    PRESETS = PRESETS
 
-    def __init__(self, seed_length: float = 9.32e-3, seed_width: float = 5.00e-3,
-                 seed_thickness: float = 4.57e-3, drop_height: float = 0.15,
-                 wall_density: float = 7800.0, wall_shear_modulus: float = 7.9e10,
-                 wall_poisson: float = 0.3, lateral_speed_sd: float = 0.02,
-                 spin_sd: float = 5.0, release_height_sd: float = 1.0e-3,
-                 time_step_fraction: float = 0.02, rolling_model: str = "constant_torque",
-                 threads: int | None = 1):
-        self.seed_length = _positive("seed_length", seed_length)
-        self.seed_width = _positive("seed_width", seed_width)
-        self.seed_thickness = _positive("seed_thickness", seed_thickness)
-        if self.seed_width > self.seed_length or self.seed_thickness > self.seed_length:
-            raise DemInputError(f"drop test: seed_length = {seed_length!r} m must be the longest "
-                                f"axis (width {seed_width!r} m, thickness {seed_thickness!r} m)")
+    def __init__(self, fidelity: str | dict = "full", **settings):
+        s = self._resolve(fidelity, settings)
+        check_axes(self.name, s)
+        for k, v in s.items():
+            if k not in self.parameters:
+                setattr(self, k, v)
         try:
-            volume = seed_volume(self.seed_length, self.seed_width, self.seed_thickness)
+            volume = seed_volume(s["seed_length"], s["seed_width"], s["seed_thickness"])
         except ValueError as exc:
-            raise DemInputError(f"drop test: {exc}") from None
+            raise DemInputError(f"{self.name}: {exc}") from None
         self.radius = (3.0 * volume / (4.0 * math.pi)) ** (1.0 / 3.0)
-        self.drop_height = _positive("drop_height", drop_height)
-        self.wall_density = _positive("wall_density", wall_density)
-        self.wall_shear_modulus = _positive("wall_shear_modulus", wall_shear_modulus)
-        self.wall_poisson = _positive("wall_poisson", wall_poisson, allow_zero=True)
-        if not self.wall_poisson < 0.5:
-            raise DemInputError(f"drop test: wall_poisson = {wall_poisson!r} must be in [0, 0.5)")
-        self.lateral_speed_sd = _positive("lateral_speed_sd", lateral_speed_sd, allow_zero=True)
-        self.spin_sd = _positive("spin_sd", spin_sd, allow_zero=True)
-        self.release_height_sd = _positive("release_height_sd", release_height_sd, allow_zero=True)
-        if self.release_height_sd > 0.1 * self.drop_height:
-            raise DemInputError(f"drop test: release_height_sd = {release_height_sd!r} m must be at "
-                                f"most 10 % of the drop height ({0.1 * self.drop_height:g} m)")
-        f = _positive("time_step_fraction", time_step_fraction)
-        if f > 1.0:
-            raise DemInputError(f"drop test: time_step_fraction = {time_step_fraction!r} must be in (0, 1]")
-        self.time_step_fraction = f
-        from dem.contact_model import ContactModel
-        if not isinstance(rolling_model, str):
-            raise DemInputError(f"drop test: rolling_model = {rolling_model!r} must be a name")
-        ContactModel(rolling=rolling_model)          # validates the name
-        self.rolling_model = rolling_model
-        if threads is not None:
-            t = _positive("threads", threads)
-            if not float(t).is_integer() or t > 4096:
-                raise DemInputError(f"drop test: threads = {threads!r} must be a whole number in [1, 4096]")
-            threads = int(t)
-        self.threads = threads
+        if s["release_height_sd"] > 0.1 * s["drop_height"]:
+            raise DemInputError(f"{self.name}: release_height_sd = {s['release_height_sd']!r} m "
+                                f"must be at most 10 % of the drop height "
+                                f"({0.1 * s['drop_height']:g} m)")
 
     def __repr__(self):
         return (f"DropTest(H = {self.drop_height:g} m, sphere radius {self.radius:.4g} m, "
@@ -150,7 +155,8 @@ class DropTest:
         wall = sim.add_material("wall", density=self.wall_density,
                                 shear_modulus=self.wall_shear_modulus, poisson=self.wall_poisson)
         kw = dict(restitution=p["restitution_seed_wall"], friction=p["friction_seed_wall"],
-                  rolling_friction=p["rolling_friction_seed_wall"], rolling_model=self.rolling_model)
+                  rolling_friction=p["rolling_friction_seed_wall"], rolling_model=self.rolling_model,
+                  rolling_lever=self.rolling_lever)
         # one sphere never touches another, but every pair of materials present needs a law
         sim.set_interaction(seed, seed, **kw)
         sim.set_interaction(seed, wall, **kw)
@@ -158,14 +164,14 @@ class DropTest:
         return sim
 
     def run(self, params: dict | None = None, seed: int = 0) -> LabResult:
-        """Drop the sphere once; ``params`` (SI) override :data:`DEFAULTS`; ``seed`` draws the
+        """Drop the sphere once; ``params`` (SI) override the settings' values (by default
+        :data:`DEFAULTS`); ``seed`` draws the
         release perturbation.  Returns responses ``restitution`` (-) and
         ``rebound_height_mm`` (mm), the final state as ``snapshot`` and run facts in ``info``
         (impact and rebound speeds m/s, contact duration s and largest overlap m, both
         sampled every 1/40 of the Hertz contact duration, steps, s)."""
         t_start = _time.perf_counter()
-        p = dict(DEFAULTS)
-        p.update(check_params(params, self.parameters, self.name))
+        p, _ = self._run_settings(params)
         rng = np.random.default_rng(seed)
         g = 9.81
         r = self.radius

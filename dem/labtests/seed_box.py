@@ -69,9 +69,8 @@ import time
 import numpy as np
 
 import dem
-from dem.contact.rolling import ROLLING_LAWS
 from dem.errors import DemInputError
-from dem.labtests.base import LabResult, check_params
+from dem.labtests.base import LabResult
 from dem.labtests.measure import (
     angle_figure_png,
     measure_pile_angle,
@@ -79,39 +78,37 @@ from dem.labtests.measure import (
     upper_boundary,
 )
 from dem.labtests.seeds import (
-    SKIN_FACTOR,
-    SORT_INTERVAL,
     SeedModel,
-    Setting,
     add_seeds,
     body_index,
-    contact_setting_specs,
     draw_orientations,
     draw_scales,
     pour_column,
-    resolve_settings,
-    settings_table,
-    sort_while_running,
     sub_seeds,
 )
+from dem.labtests.settings import (
+    CONTACT_PARAMETERS,
+    Setting,
+    SettingsMixin,
+    common,
+    contact_settings,
+    rolling_settings,
+    seed_settings,
+    sort_while_running,
+    wall_settings,
+)
+from dem.labtests.sources import PLEXIGLASS, STUDY_B
 
-# Study B's screening centre (level 0) for every parameter X1..X8.
-_CONTACT_DEFAULTS = {
-    "restitution_seed_seed": 0.40,        # X6
-    "friction_seed_seed": 0.30,           # X7
-    "rolling_friction_seed_seed": 0.09,   # X8
-    "restitution_seed_wall": 0.40,        # X3 (seed-plexiglass)
-    "friction_seed_wall": 0.50,           # X4
-    "rolling_friction_seed_wall": 0.25,   # X5
-    "seed_shear_modulus": 9.0e6,          # X2
-    "seed_poisson": 0.30,                 # X1
-    "seed_density": 979.3,
-}
+_B = STUDY_B
 
+# Study B's device, seed (its measured density: the rigid model seed has the seed's own
+# volume) and the screening centre of its contact parameters.
 SETTINGS: dict[str, Setting] = {
-    "box_length": Setting(0.150, "m", "inner length of the box (x)"),
-    "box_width": Setting(0.050, "m", "inner width of the box (y)"),
-    "box_height": Setting(0.200, "m", "height of the box (the settled fill must fit)"),
+    "box_length": Setting(_B.value("box_length"), "m", "inner length of the box (x) "
+                          f"({_B.note('box_length')})"),
+    "box_width": Setting(_B.value("box_width"), "m", "inner width of the box (y)"),
+    "box_height": Setting(_B.value("box_height"), "m", "height of the box (the settled fill "
+                          "must fit)"),
     "outlet_height": Setting(0.060, "m", "height of the outlet at the bottom of the end wall "
                              "(full width), closed by the baffle"),
     "funnel_top_diameter": Setting(0.120, "m", "funnel diameter at the top"),
@@ -119,74 +116,39 @@ SETTINGS: dict[str, Setting] = {
     "funnel_height": Setting(0.070, "m", "funnel height"),
     "funnel_gap": Setting(0.010, "m", "funnel top below the box floor"),
     "funnel_offset": Setting(0.030, "m", "funnel axis beyond the end wall (x)", lo=None),
-    "disk_diameter": Setting(0.062, "m", "inner diameter of the disk"),
-    "rim_height": Setting(0.020, "m", "rim height of the disk", lo=0.0, lo_open=False),
+    "disk_diameter": Setting(_B.value("disk_diameter"), "m", "inner diameter of the disk "
+                             f"({_B.note('disk_diameter')})"),
+    "rim_height": Setting(_B.value("rim_height"), "m", "rim height of the disk", lo=0.0,
+                          lo_open=False),
     "drop_height": Setting(0.060, "m", "disk surface below the funnel exit"),
     "sink_depth": Setting(0.030, "m", "sink below the disk surface: seeds whose centre falls "
                           "below it leave the simulation (spilled)"),
-    "n_seeds": Setting(5272, "-", "number of seeds poured into the box", "int", 1, 10_000_000),
+    "n_seeds": Setting(_B.value("n_seeds"), "-", "number of seeds poured into the box "
+                       f"({_B.note('n_seeds')})", "int", 1, 10_000_000),
     "fill_height": Setting(None, "m", "if given: fill to this height instead of n_seeds "
                            "(count from fill_solid_fraction)", "float?"),
     "fill_solid_fraction": Setting(0.52, "-", "solid fraction of the settled fill (0.517 measured "
                                    "for the default fill), used to turn "
                                    "fill_height into a count", hi=0.74),
-    "seed_length": Setting(9.04e-3, "m", "length L of the mean seed"),
-    "seed_width": Setting(4.66e-3, "m", "width W of the mean seed"),
-    "seed_thickness": Setting(4.06e-3, "m", "thickness T of the mean seed"),
-    "seed_volume_mean": Setting(59.15e-9, "m^3", "mean seed volume (normal distribution)"),
-    "seed_volume_sd": Setting(7.69e-9, "m^3", "standard deviation of the seed volume", lo=0.0,
-                              lo_open=False),
-    "volume_truncate": Setting(3.0, "sd", "volume distribution truncated at +/- this many sd"),
-    "n_spheres": Setting(5, "-", "spheres per seed: 1 = one sphere of the model seed's volume, "
-                         ">= 2 = rigid multi-sphere seed", "int", 1, 40),
-    "keep_seed_mass": Setting(False, "-", "seed mass = density x SPEC formula volume (True) "
-                              "or x the model seed's (ellipsoid) volume (False); see seeds.py",
-                              "bool"),
-    "wall_density": Setting(1180.0, "kg/m^3", "density of the plexiglass device"),
-    "wall_shear_modulus": Setting(1.77e8, "Pa", "shear modulus of the plexiglass"),
-    # SPEC gives 0.5; the engine takes nu < 0.5; 0.499 changes E* of a seed-wall contact by < 0.1 %
-    "wall_poisson": Setting(0.499, "-", "Poisson's ratio of the plexiglass (SPEC: 0.5)", lo=0.0,
-                            hi=0.5, lo_open=False, hi_open=True),
-    "rolling_model": Setting("constant_torque", "-", "rolling-friction law (SPEC: constant "
-                             "directional torque)", "choice",
-                             choices=tuple(ROLLING_LAWS)),
-    "rolling_lever": Setting(0.35e-3, "m", "lever of the 'constant_torque_fixed' rolling law "
-                             "(Study A's element radius; Study B gives no seed model)"),
-    "count_scale": Setting(1.0, "-", "fidelity: fraction of the seed count simulated (the box "
-                           "width is scaled with it so the fill height is kept)", hi=1.0),
-    "shear_modulus_scale": Setting(1.0, "-", "fidelity: factor on the seed shear modulus "
-                                   "(< 1: softer seeds, larger time step)", hi=1.0),
-    # 0.4, the top of SPEC's "typically 10-40 %": the Rayleigh time of a clump's smallest
-    # member ignores that it carries a share of the whole seed; a seed's impact still takes
-    # 18 steps and its outcome is within 1 % of a 20 times smaller step
+    **seed_settings(_B),
+    **wall_settings(PLEXIGLASS),
+    **rolling_settings(_B),
+    # time_step_fraction 0.4, the top of SPEC's "typically 10-40 %": the Rayleigh time of a
+    # clump's smallest member ignores that it carries a share of the whole seed; a seed's
+    # impact still takes 18 steps and its outcome is within 1 % of a 20 times smaller step
     # (tests/dem/test_clumps.py::test_seed_impact_is_resolved_at_40_percent_of_the_rayleigh_time)
-    "time_step_fraction": Setting(0.4, "-", "fidelity: time step as a fraction of the Rayleigh "
-                                  "time of the smallest element", hi=1.0),
-    "settle_speed": Setting(0.005, "m/s", "settled/stopped when the kinetic energy is below that "
-                            "of every seed moving at this speed (two checks in a row)"),
-    "check_interval": Setting(0.01, "s", "interval of the settling checks"),
+    **common("count_scale", "shear_modulus_scale", "time_step_fraction", "settle_speed",
+             "check_interval", time_step_fraction=0.4),
     "fill_time_cap": Setting(1.0, "s", "longest simulated time for the fill to settle"),
     "min_flow_time": Setting(0.2, "s", "the flow is not checked for a stop before this time "
                              "after the pull"),
     "flow_time_cap": Setting(4.0, "s", "longest simulated time from the pull to the end"),
-    "pour_solid_fraction": Setting(0.2, "-", "solid fraction of the loose column the seeds "
-                                   "start from", hi=0.4),
-    "pixel_size": Setting(2.5e-4, "m", "pixel size of the rendered side views"),
-    "azimuths": Setting((0.0, 45.0, 90.0, 135.0), "deg", "viewing directions of the disk pile",
-                        "floats", -360.0, 360.0, False, False),
-    "apex_exclude": Setting(0.15, "-", "fraction of each flank's width left out at the apex "
-                            "(crest)", lo=0.0, hi=0.5, lo_open=False, hi_open=True),
-    "toe_exclude": Setting(0.15, "-", "fraction of each flank's width left out at the toe",
-                           lo=0.0, hi=0.5, lo_open=False, hi_open=True),
+    **common("pour_solid_fraction", "pixel_size", "azimuths", "apex_exclude", "toe_exclude"),
     "crest_level": Setting(0.95, "-", "box slope: the crest is the last column within this "
                            "fraction of the fill height", hi=1.0),
-    "skin_factor": SKIN_FACTOR,
-    "sort_interval": SORT_INTERVAL,
-    "threads": Setting(1, "-", "Numba threads of the run (1: runs go in parallel processes, "
-                       "and OpenMP threads spin on a shared machine; None: Numba's default)",
-                       "int?", 1, 256),
+    **common("skin_factor", "sort_interval", "threads"),
+    **contact_settings(_B),
 }
-SETTINGS.update(contact_setting_specs(_CONTACT_DEFAULTS))
 
 PRESETS: dict[str, dict] = {
     "full": {},
@@ -217,7 +179,7 @@ PRESETS["full_device"] = {"n_spheres": 2, "shear_modulus_scale": 0.02, "time_ste
 MAX_SOLID_FRACTION = 0.64
 
 
-class SeedBox:
+class SeedBox(SettingsMixin):
     """Seed-box repose and funnel/disk accumulation test (Study B); see the module docstring.
 
     ``SeedBox(fidelity="full", **settings)``: every entry of :data:`SETTINGS` (SI units);
@@ -227,15 +189,15 @@ class SeedBox:
     """
 
     name = "seed_box"
-    parameters = tuple(_CONTACT_DEFAULTS)
+    parameters = CONTACT_PARAMETERS
+    SETTINGS = SETTINGS
+    PRESETS = PRESETS
     responses = ("repose_angle", "repose_angle_se", "accumulation_angle", "accumulation_angle_sd")
     response_units = {"repose_angle": "deg", "repose_angle_se": "deg", "accumulation_angle": "deg",
                       "accumulation_angle_sd": "deg"}
 
-    def __init__(self, fidelity: str = "full", **settings):
-        self.fidelity = fidelity
-        self.settings = resolve_settings(self.name, SETTINGS, PRESETS, fidelity, settings)
-        s = self.settings
+    def __init__(self, fidelity: str | dict = "full", **settings):
+        s = self._resolve(fidelity, settings)
         self.seed_model = SeedModel(s["seed_length"], s["seed_width"], s["seed_thickness"],
                                     s["seed_volume_mean"], s["seed_volume_sd"], s["n_spheres"],
                                     s["volume_truncate"], s["keep_seed_mass"]).validate(self.name)
@@ -284,10 +246,6 @@ class SeedBox:
                 f"{MAX_SOLID_FRACTION}; allowed range [1, {n_max}]")
         return max(1, int(round(n * s["count_scale"])))
 
-    def settings_table(self) -> list[tuple]:
-        """(name, default, reduced, unit, meaning) of every setting."""
-        return settings_table(SETTINGS, PRESETS)
-
     def __repr__(self):
         return f"SeedBox(fidelity={self.fidelity!r})"
 
@@ -324,10 +282,7 @@ class SeedBox:
     def run(self, params: dict | None = None, seed: int = 0) -> LabResult:
         """One virtual test: parameters in (SI), repose and accumulation angles out (deg)."""
         t_wall = time.perf_counter()
-        given = check_params(params, self.parameters, self.name)
-        s = dict(self.settings)
-        for k, v in given.items():
-            s[k] = SETTINGS[k].check(self.name, k, v)
+        s, given = self._run_settings(params)
         seeds = sub_seeds(seed, 3)
         model = self.seed_model
         template = model.template(self.name)

@@ -45,6 +45,7 @@ import numpy as np
 from numba import njit
 
 from dem.errors import DemInputError
+from dem.labtests.settings import _check, _check_int
 from dem.shapes import seed_volume
 
 BOX = 0
@@ -58,35 +59,6 @@ def clumps_available() -> bool:
     from dem.simulation import Simulation
 
     return hasattr(dem, "SeedTemplate") and hasattr(Simulation, "add_clumps")
-
-
-def _check(test: str, name: str, value, lo=None, hi=None, lo_open=True, hi_open=False, unit=""):
-    """A finite number in the range; DemInputError naming the setting and the range."""
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise DemInputError(f"{test}: {name} = {value!r} must be a number ({unit})") from None
-    ok = math.isfinite(v)
-    if ok and lo is not None:
-        ok = v > lo if lo_open else v >= lo
-    if ok and hi is not None:
-        ok = v < hi if hi_open else v <= hi
-    if not ok:
-        lo_s = "-inf" if lo is None else f"{lo:.6g}"
-        hi_s = "inf" if hi is None else f"{hi:.6g}"
-        rng = f"{'(' if lo_open or lo is None else '['}{lo_s}, {hi_s}{')' if hi_open or hi is None else ']'}"
-        u = f" {unit}" if unit else ""
-        raise DemInputError(f"{test}: {name} = {value!r} is outside the allowed range {rng}{u}")
-    return v
-
-
-def _check_int(test: str, name: str, value, lo: int, hi: int):
-    if isinstance(value, bool) or not float(value) == int(value):
-        raise DemInputError(f"{test}: {name} = {value!r} must be an integer in [{lo}, {hi}]")
-    v = int(value)
-    if not lo <= v <= hi:
-        raise DemInputError(f"{test}: {name} = {value!r} is outside the allowed range [{lo}, {hi}]")
-    return v
 
 
 class SphereSeedTemplate:
@@ -428,113 +400,3 @@ def add_seeds(sim, material, template, centres, orientations, scales, keep_seed_
 def body_index(sim, n_seeds: int, n_elem: int) -> np.ndarray:
     """Seed (clump) index of every sphere, -1 for a free sphere (one-sphere seeds)."""
     return np.asarray(sim.sphere_clumps, np.int64)
-
-
-# --------------------------------------------------------------------------------------
-# lab-test settings (shared by the cylinder-lift and seed-box tests)
-
-@dataclass(frozen=True)
-class Setting:
-    """One constructor setting of a lab test: default, unit, meaning and allowed values.
-
-    kind: "float" (range lo..hi, open or closed ends), "int" (lo..hi inclusive), "bool",
-    "choice" (one of ``choices``), "floats" (a non-empty tuple of floats in lo..hi), and
-    "float?"/"int?" (as float/int, or None).
-    """
-
-    default: object
-    unit: str
-    meaning: str
-    kind: str = "float"
-    lo: float | None = 0.0
-    hi: float | None = None
-    lo_open: bool = True
-    hi_open: bool = False
-    choices: tuple = ()
-
-    def check(self, test: str, name: str, value):
-        kind = self.kind
-        if kind.endswith("?"):
-            if value is None:
-                return None
-            kind = kind[:-1]
-        if kind == "float":
-            return _check(test, name, value, self.lo, self.hi, self.lo_open, self.hi_open, self.unit)
-        if kind == "int":
-            return _check_int(test, name, value, int(self.lo), int(self.hi))
-        if kind == "bool":
-            if not isinstance(value, (bool, np.bool_)):
-                raise DemInputError(f"{test}: {name} = {value!r} must be True or False")
-            return bool(value)
-        if kind == "choice":
-            if value not in self.choices:
-                raise DemInputError(f"{test}: {name} = {value!r} is not one of: "
-                                    + ", ".join(repr(c) for c in self.choices))
-            return value
-        if kind == "floats":
-            vals = np.atleast_1d(np.asarray(value, dtype=object)).tolist()
-            if not vals:
-                raise DemInputError(f"{test}: {name} must hold at least one value")
-            return tuple(_check(test, f"{name}[{i}]", v, self.lo, self.hi, self.lo_open,
-                                self.hi_open, self.unit) for i, v in enumerate(vals))
-        raise AssertionError(kind)
-
-
-def resolve_settings(test: str, specs: dict, presets: dict, fidelity: str, overrides: dict) -> dict:
-    """Defaults, then the fidelity preset, then the caller's values; each validated."""
-    if fidelity not in presets:
-        raise DemInputError(f"{test}: fidelity = {fidelity!r} is not one of: "
-                            + ", ".join(repr(k) for k in presets))
-    unknown = sorted(set(overrides) - set(specs))
-    if unknown:
-        raise DemInputError(f"{test}: unknown setting(s) {', '.join(map(repr, unknown))}; settings: "
-                            + ", ".join(sorted(specs)))
-    vals = {k: sp.default for k, sp in specs.items()}
-    vals.update(presets[fidelity])
-    vals.update(overrides)
-    return {k: specs[k].check(test, k, v) for k, v in vals.items()}
-
-
-def settings_table(specs: dict, presets: dict) -> list[tuple]:
-    """(name, default, reduced, unit, meaning) rows, for documentation."""
-    red = presets.get("reduced", {})
-    return [(k, sp.default, red.get(k, sp.default), sp.unit, sp.meaning) for k, sp in specs.items()]
-
-
-def contact_setting_specs(defaults: dict) -> dict:
-    """Settings for the contact and material parameters a test passes to ``run(params)``."""
-    lim = {
-        "restitution_seed_seed": ("-", "coefficient of restitution seed-seed", 0.0, 1.0, True, False),
-        "friction_seed_seed": ("-", "sliding (static) friction seed-seed", 0.0, None, False, False),
-        "rolling_friction_seed_seed": ("-", "rolling friction seed-seed", 0.0, None, False, False),
-        "restitution_seed_wall": ("-", "coefficient of restitution seed-wall", 0.0, 1.0, True, False),
-        "friction_seed_wall": ("-", "sliding (static) friction seed-wall", 0.0, None, False, False),
-        "rolling_friction_seed_wall": ("-", "rolling friction seed-wall", 0.0, None, False, False),
-        "seed_shear_modulus": ("Pa", "shear modulus of the seed", 0.0, None, True, False),
-        "seed_poisson": ("-", "Poisson's ratio of the seed", 0.0, 0.5, False, True),
-        "seed_density": ("kg/m^3", "density of the seed (mass = density x model seed volume)",
-                         0.0, None, True, False),
-    }
-    return {k: Setting(defaults[k], u, m, "float", lo, hi, lo_open, hi_open)
-            for k, (u, m, lo, hi, lo_open, hi_open) in lim.items()}
-
-
-# The Verlet skin of the lab tests' neighbour lists (the engine's own default is 0.5 x the
-# smallest radius): 1.0 cut the list rebuilds of the quickstart's seed box from 4,029 to
-# 2,171 and its run from 13.3 to 11.0 s with the same responses (bench_labtests.py --skin).
-SKIN_FACTOR = Setting(1.0, "-", "fidelity: Verlet skin of the neighbour lists as a multiple of "
-                      "the smallest element radius (wider: fewer list rebuilds while seeds fall "
-                      "fast, more candidate pairs per step; no effect on the physics)", hi=10.0)
-# Particles renumbered along a space-filling curve (dem.Simulation.sort_spatially) this often:
-# on Study B's seed box mid-flow a sort made the step 16 % faster and costs 26-39 ms, the
-# time of about ten steps; every 0.02 s of simulated time (about 1,500 steps) it costs < 1 %.
-SORT_INTERVAL = Setting(0.02, "s", "fidelity: simulated time between renumberings of the "
-                        "particles along a space-filling curve (memory order follows space; "
-                        "no effect on the physics beyond rounding); 0: never", lo=0.0,
-                        lo_open=False)
-
-
-def sort_while_running(sim, interval: float):
-    """Renumber sim's particles spatially every `interval` s of simulated time (0: never)."""
-    if interval > 0:
-        sim.add_recorder(interval, lambda sm: sm.sort_spatially())

@@ -102,6 +102,16 @@ def test_example_loads_into_si_dataclasses():
     assert test.seed_length == pytest.approx(9.32e-3)
 
 
+def test_fidelity_is_a_preset_name_or_a_dict_for_the_drop_test(tmp_path):
+    """`fidelity: full` means the same preset in every lab test, the drop test's too."""
+    doc = base()
+    doc["fidelity"] = "full"
+    test = load(tmp_path, doc).labtest_ref().build()
+    assert test.fidelity == "full" and test.time_step_fraction == pytest.approx(0.02)
+    doc["fidelity"] = {"time_step_fraction": 0.01}
+    assert load(tmp_path, doc).labtest_ref().build().time_step_fraction == pytest.approx(0.01)
+
+
 def test_units_convert_to_si(tmp_path):
     doc = base()
     doc["material"].pop("shear_modulus_mpa")
@@ -157,12 +167,14 @@ CASES = [
     ("labtest.wall", "glass", "labtest.wall", ["'glass' is not allowed", "steel"]),
     ("labtest.responses", ["restitution", "bounce"], "labtest.responses[1]",
      ["not one of the responses", "restitution, rebound_height_mm"]),
-    ("labtest.settings.drop_height_mm", -5, "labtest.settings.drop_height_mm", ["drop_height", "> 0"]),
+    ("labtest.settings.drop_height_mm", -5, "labtest.settings.drop_height_mm",
+     ["drop_height = -0.005 is outside the allowed range (0, inf) m"]),
     ("labtest.settings.height", 0.1, "labtest.settings.height",
      ["has no setting 'height'", "drop_height (default 0.15)"]),
     ("labtest.settings.drop_height", 0.1, "labtest.settings.drop_height",
      ["set the same setting", "one of them"]),
-    ("fidelity", "reduced", "fidelity.fidelity", ["has no setting 'fidelity'"]),
+    # the drop test has one preset: a name it does not have is refused with the ones it has
+    ("fidelity", "reduced", "fidelity.fidelity", ["fidelity = 'reduced' is not one of: 'full'"]),
     ("fidelity.time_step_fraction", 3, "fidelity.time_step_fraction", ["(0, 1]"]),
     ("measurements.angle", {"mean": 1, "sd": 0, "n": 2}, "measurements.angle",
      ["unknown key 'angle'", "keys restitution"]),
