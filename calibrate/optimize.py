@@ -166,14 +166,32 @@ def _normalise(F: np.ndarray) -> np.ndarray:
     return (F - ideal) / span
 
 
+def shared_unit(objectives, units: dict[str, str] | None = None) -> str | None:
+    """The unit every objective is stated in, or None when they differ or one is unknown.
+
+    A target's objective is its relative error (%); a minimised or maximised response is in
+    its own unit, ``units[response]`` (unknown when not given).  Maximised and minimised
+    objectives together share none: the worst of ``y`` and ``-y`` compares nothing.
+    """
+    units = dict(units or {})
+    senses = {o.sense for o in objectives}
+    if "maximize" in senses and len(senses) > 1:
+        return None
+    found = {"%" if o.sense == "target" else units.get(o.response) for o in objectives}
+    if len(found) != 1 or None in found:
+        return None
+    return found.pop()
+
+
 def choose_compromise(F, rule: str = "minimax", weights=None, raw_minimax: bool = False) -> int:
     """Index of the compromise point of a front ``F`` (n, m) of minimised objectives.
 
     rule
-        ``minimax``: smallest worst objective.  With ``raw_minimax`` (every objective a
-        relative error in %, as in the studies) on the values themselves: no response misses
-        its target by more than the result; otherwise after normalising each objective to
-        [0, 1] over the front (ideal 0, nadir 1).
+        ``minimax``: smallest worst objective.  With ``raw_minimax`` (the objectives share a
+        unit: relative errors in %, or responses minimised in one unit; :func:`shared_unit`)
+        on the values themselves: no response misses its target by more than the result;
+        otherwise after normalising each objective to [0, 1] over the front (ideal 0,
+        nadir 1), as values in different units cannot be compared.
         ``utopia``: closest (Euclidean) to the utopia point after that normalisation.
         ``knee``: farthest from the hyperplane through the extreme points of the normalised
         front, on the side of the ideal (the knee of Das, 1999); two or more objectives.
@@ -264,6 +282,25 @@ class OptimizationResult:
     seconds: float
     surrogate: SurrogateObjectives = field(repr=False)
     warnings: list[str] = field(default_factory=list)
+    compromise_unit: str | None = None
+
+    @property
+    def compromise_scale(self) -> str:
+        """What the minimax compromise compared: "values" (the objectives share
+        :attr:`compromise_unit`) or "normalised" (each scaled to [0, 1] over the front).
+        The other rules always compare normalised objectives."""
+        if self.rule == "minimax" and (self.compromise_unit is not None or
+                                       len(self.objectives) == 1):
+            return "values"
+        return "normalised"
+
+    def compromise_text(self) -> str:
+        """The rule and what it compared, for tables and reports."""
+        if len(self.objectives) == 1:
+            return self.rule
+        if self.compromise_scale == "values":
+            return f"{self.rule} of the objectives' values ({self.compromise_unit})"
+        return f"{self.rule} of the normalised objectives"
 
     @property
     def objective_columns(self) -> list[str]:
@@ -296,7 +333,8 @@ class OptimizationResult:
                   for resp, r in self.minima.items()}
         return {"objectives": [o.name for o in self.objectives],
                 "pareto": [row(r, cols) for _, r in self.pareto.iterrows()],
-                "chosen": {"rule": self.rule, **row(self.chosen, cols)},
+                "chosen": {"rule": self.rule, "compared": self.compromise_scale,
+                           "unit": self.compromise_unit, **row(self.chosen, cols)},
                 "minima": minima}
 
 
@@ -358,7 +396,8 @@ def optimize(model, factors: list[str], responses: list[str], objectives: list[O
              constraints: list[Constraint] = (), pop: int = DEFAULT_POP,
              gen: int = DEFAULT_GEN, seed: int = 0, choose: str = "minimax",
              weights: dict[str, float] | None = None,
-             tolerance: float | None = None) -> OptimizationResult:
+             tolerance: float | None = None,
+             units: dict[str, str] | None = None) -> OptimizationResult:
     """NSGA-II on a fitted surrogate; see the module doc.
 
     model : fitted estimator, ``predict(X)`` (n, len(factors)) -> (n, len(responses)).
@@ -373,6 +412,8 @@ def optimize(model, factors: list[str], responses: list[str], objectives: list[O
     tolerance : one objective only: the set holds every point whose distance (|y - t| for a
         target, y - y* or y* - y for minimize/maximize; response units) is within
         ``tolerance`` of the best; default 0.01 % of |target| (or of |y*|).
+    units : response -> unit, for minimised or maximised responses: the minimax compromise
+        compares the objectives' own values when they share a unit (:func:`shared_unit`).
     """
     fixed = {k: float(v) for k, v in dict(fixed or {}).items()}
     so = SurrogateObjectives(model, factors, responses, objectives, constraints)
@@ -474,9 +515,9 @@ def optimize(model, factors: list[str], responses: list[str], objectives: list[O
     pareto = _table(so, X)
     sort_col = order_by or so.objectives[0].column
     pareto = pareto.sort_values(sort_col, kind="stable").reset_index(drop=True)
-    raw = all(o.sense == "target" for o in so.objectives)
+    unit = shared_unit(so.objectives, units)
     Fmin = so.minimised(pareto[so.responses].to_numpy())
-    idx = choose_compromise(Fmin, choose, w, raw_minimax=raw)
+    idx = choose_compromise(Fmin, choose, w, raw_minimax=unit is not None)
     seconds = time.perf_counter() - t0
     for f in free:
         at = pareto[f].to_numpy()
@@ -491,7 +532,7 @@ def optimize(model, factors: list[str], responses: list[str], objectives: list[O
         constraints=list(so.constraints), pareto=pareto, rule=choose, chosen_index=idx,
         mode=mode, tolerance=tolerance if mode == "set" else None, best=best, pop=int(pop),
         gen=int(gen), seed=int(seed), n_eval=int(n_eval), seconds=seconds, surrogate=so,
-        warnings=warnings)
+        warnings=warnings, compromise_unit=unit)
 
 
 def _feasible(problem, U):

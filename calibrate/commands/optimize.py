@@ -59,9 +59,14 @@ def register(subparsers) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of NSGA-II and the GP fit")
     p.add_argument("--compromise", "--choose", dest="choose",
                    choices=["minimax", "utopia", "knee", "weights"], default=None,
-                   help="compromise rule: minimax (default; of the relative errors when every "
-                        "objective is one, else of the normalised objectives), utopia "
-                        "(closest after normalisation), knee, weights (with --weights)")
+                   help="compromise rule: minimax (default; of the objectives' own values "
+                        "when they share a unit: relative errors in %%, or responses minimised "
+                        "in one --unit; else of the normalised objectives), utopia (closest "
+                        "after normalisation), knee, weights (with --weights)")
+    p.add_argument("--unit", action="append", default=[], metavar="NAME=UNIT",
+                   help="unit of a minimised or maximised response (repeat per response): "
+                        "responses in one unit are compared as they are by --compromise "
+                        "minimax")
     p.add_argument("--weights", metavar="NAME=W,NAME=W",
                    help="weights of the objectives for --compromise weights (pymoo pseudo-weights)")
     p.add_argument("--tolerance", action="append", default=[], metavar="NAME=T",
@@ -223,6 +228,19 @@ def parse_problem(args, data, factors, responses):
             reach_tol)
 
 
+def _units(items: list[str], responses: list[str]) -> dict[str, str]:
+    """``--unit NAME=UNIT``: the unit of a modelled response."""
+    out: dict[str, str] = {}
+    for name, unit in _pairs(items, "--unit", "NAME=UNIT"):
+        if name not in responses:
+            raise UserError(f"--unit {name}={unit}: '{name}' is not a --response "
+                            f"({', '.join(responses)})")
+        if name in out:
+            raise UserError(f"--unit: '{name}' is given twice")
+        out[name] = unit
+    return out
+
+
 def _tolerances(items: list[str], objectives) -> tuple[float | None, dict[str, float]]:
     """``--tolerance``: a plain VALUE (one objective: the set's width, and the target's
     reachability tolerance) and NAME=T per target (reachability)."""
@@ -272,7 +290,7 @@ def run(args) -> int:
                           where=f"file {args.data}: ")
     result = optimize(model, factors, responses, objectives, bounds, fixed, constraints,
                       pop=args.pop, gen=args.gen, seed=args.seed, choose=choose,
-                      weights=weights, tolerance=set_tol)
+                      weights=weights, tolerance=set_tol, units=_units(args.unit, responses))
     reach = _reachability(model, factors, responses, objectives, bounds, fixed, reach_tol,
                           data, args.seed)
     warnings = list(result.warnings) + (list(reach.warnings) if reach is not None else [])
@@ -363,7 +381,7 @@ def format_result(result, surrogate: str = "quadratic") -> str:
     lines += _aligned(cols, rows)
     ch = result.chosen
     lines.append("")
-    lines.append(f"chosen ({result.rule}): " + ", ".join(f"{c} = {_num(ch[c])}" for c in cols))
+    lines.append(f"chosen ({result.compromise_text()}): " + ", ".join(f"{c} = {_num(ch[c])}" for c in cols))
     for resp, r in result.minima.items():
         lines.append(f"best {resp}: " + ", ".join(
             f"{c} = {_num(r[c])}" for c in result.factors + [f"objective:{resp}"]))

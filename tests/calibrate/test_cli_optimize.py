@@ -33,7 +33,8 @@ def test_study_a_json_layout_and_plots(capsys, tmp_path):
     assert all(set(p) == keys for p in j["pareto"]) and len(j["pareto"]) >= 40
     assert all(abs(p["angle"] - 24.92) < 1e-3 and 0.2 <= p["A"] <= 0.25
                and 0.35 <= p["B"] <= 0.4 and p["F"] == 5e6 for p in j["pareto"])
-    assert set(j["chosen"]) == keys | {"rule"} and j["chosen"]["rule"] == "minimax"
+    assert set(j["chosen"]) == keys | {"rule", "compared", "unit"}
+    assert j["chosen"]["rule"] == "minimax" and j["chosen"]["compared"] == "values"
     assert set(j["minima"]) == {"angle"}
     assert set(j["minima"]["angle"]) == {"A", "B", "F", "objective:angle"}
     a = [p["A"] for p in j["pareto"]]
@@ -92,6 +93,36 @@ def test_two_targets_default_bounds(capsys, tmp_path, surrogate):
     assert not any(dominated)
     assert set(j["minima"]) == {"repose", "accumulation"}
     assert j["minima"]["repose"]["objective:repose"] == pytest.approx(E[:, 0].min())
+
+
+def test_minimax_compares_values_only_in_one_unit(capsys, tmp_path):
+    """Two minimised angles in conflict along X7 (X8 lowest for both): r1 = 26 + 40 X7,
+    r2 = 115 + 10 X8 - 300 X7 on X7 in [0.1, 0.3].  In degrees the larger is smallest where
+    they are equal, X7 = 89 / 340 = 0.2618; normalised over the front, at its middle,
+    X7 = 0.2.  The JSON says which was compared."""
+    path, df = _two_response_csv(tmp_path)
+    df["r1"] = 26 + 40 * df.X7
+    df["r2"] = 115 + 10 * df.X8 - 300 * df.X7
+    df.round(6).to_csv(path, index=False)
+    base = ["optimize", path, "--factors", "X7,X8", "--response", "r1", "--response", "r2",
+            "--minimize", "r1", "--minimize", "r2", "--population", "60",
+            "--generations", "80", "--json"]
+    code, out, err = run(base + ["--unit", "r1=deg", "--unit", "r2=deg"], capsys)
+    assert code == 0, err
+    j = json.loads(out)
+    c, P = j["chosen"], pd.DataFrame(j["pareto"])
+    assert c["compared"] == "values" and c["unit"] == "deg"
+    assert max(c["r1"], c["r2"]) == pytest.approx(P[["r1", "r2"]].max(axis=1).min())
+    assert c["X7"] == pytest.approx(89 / 340, abs=0.02)
+    code, out, err = run(base, capsys)  # no units: not known to be comparable
+    assert code == 0, err
+    c = json.loads(out)["chosen"]
+    assert c["compared"] == "normalised" and c["unit"] is None
+    assert c["X7"] == pytest.approx(0.2, abs=0.02)
+    code, out, err = run(base + ["--unit", "r1=deg", "--unit", "r2=mm"], capsys)
+    assert json.loads(out)["chosen"]["compared"] == "normalised"
+    code, out, err = run(base + ["--unit", "angle=deg"], capsys)
+    assert code == 2 and "--unit angle=deg: 'angle' is not a --response" in err
 
 
 def test_bounds_within_5_percent_allowed_with_a_warning(capsys):
