@@ -19,8 +19,10 @@ lab targets in few runs:
    greedily: after each pick the models are told that the pick returned their mean there
    (the "kriging believer"), which lowers the worth of its neighbourhood, so the batch spreads;
 3. the stop: when the predicted compromise (the minimum of the models' ``f``) meets every
-   target within its tolerance and the models' 95 % half-width there is within it too, or at
-   ``max_runs``.
+   target within its tolerance and the models' 95 % half-width there is within it too, after
+   at least one round, or at ``max_runs``.  Models fitted to the space-filling start alone
+   have not been run where they place the optimum: on Study A's cylinder lift the start's 8
+   runs gave a compromise predicted within 3 % that re-ran 4.3 % off.
 
 The acquisition is written here: the libraries that have batch expected improvement
 (BoTorch, Ax) need PyTorch, a dependency of several GB for a few dozen lines; scikit-learn,
@@ -267,7 +269,7 @@ def calibrate_adaptive(simulate, bounds: dict[str, tuple[float, float]], targets
         mu, sd = models.mean_sd(u_best[None, :])
         err = np.abs(mu[0] - t) / np.abs(t)
         half = 1.96 * sd[0] / np.abs(t)
-        ok = bool(np.all(err <= tol) and np.all(half <= tol))
+        ok = bool(np.all(err <= tol) and np.all(half <= tol)) and rnd >= 1
         log.append({"round": rnd, "runs": len(rows), "best_predicted_error_pct": 100 * float(err.max()),
                     "half_width_pct": 100 * float(half.max()), "converged": ok})
         if ok:

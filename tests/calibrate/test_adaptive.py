@@ -37,6 +37,8 @@ def test_finds_the_optimum_and_stops_when_the_models_agree():
                                "converged"] and bool(r["converged"].iloc[-1])
     assert set(res.history.columns) == {"run", "round", "X7", "X8", "repose", "accumulation", "seed"}
     assert (res.history["round"] == 0).sum() == 6            # the space-filling start: 2 d + 2
+    assert res.history["round"].max() >= 1                   # never stops on the start alone
+    assert not bool(r["converged"].iloc[0])
     assert res.history["seed"].nunique() == res.n_runs       # a new seed per run
 
 
