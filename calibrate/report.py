@@ -59,6 +59,16 @@ def figure_png(fig, dpi: int = 110) -> bytes:
     return buf.getvalue()
 
 
+def plot_png(plot) -> bytes:
+    """PNG bytes of a 5.2 x 4.0 in figure that ``plot(fig)`` draws (headless backend)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig = plt.figure(figsize=(5.2, 4.0))
+    plot(fig)
+    return figure_png(fig)
+
+
 def _clean(v):
     if isinstance(v, float) and not math.isfinite(v):
         return None

@@ -19,7 +19,8 @@ raises :class:`StudyError` (a :class:`~calibrate.errors.UserError`) whose messag
 file, the line, the key path (``stages.response_surface.alpha``) and what is allowed.
 
 The schema, annotated: ``docs/study-files.md`` (``calibrate check FILE`` validates a file
-and prints a summary).
+and prints a summary).  Each stage's block is read, designed, run and described by its module
+in :mod:`calibrate.stages`; this module reads the rest and re-exports the stages' dataclasses.
 
 Runs of a stage: :func:`stage_design` builds a stage's design table (parameters in the units
 typed); :func:`expand_runs` turns it into :class:`RunSpec` s (design rows x replicates), each
@@ -30,17 +31,22 @@ replicate, seed).
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import hashlib
 import json
 import math
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from calibrate.errors import UserError
+from calibrate.stages import (DESIGN_STAGES, PB_SIZES, STAGE_ORDER, STAGES, AdaptiveStage,
+                              Objective, OptimisationStage, ResponseSurfaceStage, ScreeningStage,
+                              Stages, SteepestAscentStage, SurrogateStage, VerificationStage,
+                              read_stages)
+from calibrate.stages.reading import (MAX_SEED, AnyKeys, DataSource, Reader, StudyError, key_path,
+                                      node_lines, range_text, show, to_float)
 
 __all__ = [
     "StudyError", "Study", "SeedMaterial", "VolumeDistribution", "WallMaterial", "LabTestSpec",
@@ -49,13 +55,8 @@ __all__ = [
     "OptimisationStage", "VerificationStage", "AdaptiveStage", "RunnerConfig", "Stages", "RunSpec", "UNITS",
     "STAGE_ORDER", "DESIGN_STAGES", "load_study", "loads_study", "stage_design", "expand_runs",
     "derive_seed", "run_key", "plan_document", "load_stage_data", "summarize", "design_problems",
+    "PB_SIZES",
 ]
-
-STAGE_ORDER = ("screening", "steepest_ascent", "response_surface", "adaptive", "surrogate",
-               "optimisation", "verification")
-# stages whose design points are lab-test runs (or rows of a data file); the adaptive stage's
-# points are chosen while it runs
-DESIGN_STAGES = ("screening", "steepest_ascent", "response_surface", "verification", "adaptive")
 
 # SI unit of a lab-test parameter -> the units a user may type for it, with the factor to SI
 UNITS: dict[str, dict[str, float]] = {
@@ -84,7 +85,6 @@ _PHYSICAL = {
 }
 
 _NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
-_MAX_SEED = 2 ** 63 - 1
 
 
 def _physical_range(lab_name: str):
@@ -96,253 +96,6 @@ def _physical_range(lab_name: str):
     if lab_name.startswith("bond_"):
         return _PHYSICAL["bond_"]
     return (-math.inf, math.inf, True, True)
-
-
-def _range_text(lo, hi, lo_open, hi_open, unit="") -> str:
-    u = f" {unit}" if unit and unit != "-" else ""
-    if math.isinf(hi):
-        return f"{'>' if lo_open else '>='} {lo:g}{u}"
-    if math.isinf(lo):
-        return f"{'<' if hi_open else '<='} {hi:g}{u}"
-    return f"{'(' if lo_open else '['}{lo:g}, {hi:g}{')' if hi_open else ']'}{u}"
-
-
-# ======================================================================================
-# errors and the reader that knows where each key is
-
-
-class StudyError(UserError):
-    """A problem in a study file: names the file, the line, the key path and what is allowed."""
-
-    def __init__(self, file, key: str, message: str, allowed: str | None = None,
-                 line: int | None = None):
-        self.file = str(file)
-        self.key = key
-        self.detail = message
-        self.allowed = allowed
-        self.line = line
-        where = f"file {self.file}"
-        if line is not None:
-            where += f", line {line}"
-        if key:
-            where += f", key {key}"
-        text = f"{where}: {message}"
-        if allowed:
-            text += f"; allowed: {allowed}"
-        super().__init__(text)
-
-
-def _join(path: str, key) -> str:
-    if isinstance(key, int) and not isinstance(key, bool):
-        return f"{path}[{key}]"
-    key = str(key)
-    if not re.fullmatch(r"[\w\-+]+", key):     # a key with spaces, dots, newlines...: quoted
-        return f"{path}[{key!r}]"
-    return f"{path}.{key}" if path else key
-
-
-def _node_lines(root) -> tuple[dict[str, int], list[tuple[str, int, int]]]:
-    """Key path -> 1-based line of every node of a composed YAML tree, and the keys that
-    appear twice in one mapping (PyYAML keeps the last one silently)."""
-    import yaml
-
-    lines: dict[str, int] = {}
-    dups: list[tuple[str, int, int]] = []
-    stack = [("", root)]
-    while stack:
-        path, node = stack.pop()
-        if node is None:
-            continue
-        lines.setdefault(path, node.start_mark.line + 1)
-        if isinstance(node, yaml.MappingNode):
-            seen: dict[str, int] = {}
-            for knode, vnode in node.value:
-                if not isinstance(knode, yaml.ScalarNode):
-                    continue
-                key = knode.value
-                sub = _join(path, key)
-                if key in seen and key != "<<":
-                    dups.append((sub, seen[key], knode.start_mark.line + 1))
-                seen[key] = knode.start_mark.line + 1
-                lines[sub] = knode.start_mark.line + 1
-                stack.append((sub, vnode))
-        elif isinstance(node, yaml.SequenceNode):
-            for i, item in enumerate(node.value):
-                stack.append((_join(path, i), item))
-    return lines, dups
-
-
-class _Reader:
-    """Typed access to the parsed YAML with errors that carry file, line and key path."""
-
-    def __init__(self, file, lines: dict[str, int]):
-        self.file = file
-        self.lines = lines
-
-    def error(self, path: str, message: str, allowed: str | None = None) -> StudyError:
-        line = None
-        p = path
-        while True:
-            if p in self.lines:
-                line = self.lines[p]
-                break
-            if not p:
-                break
-            p = p.rsplit(".", 1)[0] if "." in p.rsplit("]", 1)[-1] else re.sub(r"\[\d+\]$", "", p)
-            if p == path:
-                break
-        return StudyError(self.file, path, message, allowed, line)
-
-    # -------------------------------------------------------------- containers
-    def mapping(self, path, value, keys: dict[str, str], required=(), what="a mapping") -> dict:
-        if value is None:
-            value = {}
-        if not isinstance(value, dict):
-            raise self.error(path, f"expected {what}, got {_kind(value)}",
-                             "keys " + ", ".join(keys))
-        for k in value:
-            if not isinstance(k, str):
-                raise self.error(path, f"key {k!r} is not a name", "keys " + ", ".join(keys))
-        unknown = [k for k in value if k not in keys]
-        if unknown:
-            k = unknown[0]
-            hint = difflib.get_close_matches(k, list(keys), n=1, cutoff=0.6)
-            unit_hint = _unit_hint(k, keys)
-            msg = f"unknown key {k!r}"
-            if unit_hint:
-                msg += f" ({unit_hint})"
-            elif hint:
-                msg += f" (did you mean {hint[0]!r}?)"
-            raise self.error(_join(path, k), msg, "keys " + ", ".join(keys))
-        missing = [k for k in required if k not in value]
-        if missing:
-            raise self.error(path, f"missing key {missing[0]!r}",
-                             "required keys " + ", ".join(required))
-        return value
-
-    def sequence(self, path, value, what="a list") -> list:
-        if not isinstance(value, list):
-            raise self.error(path, f"expected {what}, got {_kind(value)}", what)
-        return value
-
-    # -------------------------------------------------------------- scalars
-    def number(self, path, value, lo=-math.inf, hi=math.inf, lo_open=False, hi_open=False,
-               unit="", what="a number") -> float:
-        x = _to_float(value)
-        allowed = _range_text(lo, hi, lo_open, hi_open, unit)
-        if x is None:
-            raise self.error(path, f"{_show(value)} is not {what}", allowed)
-        if not math.isfinite(x):
-            raise self.error(path, f"{_show(value)} must be finite", allowed)
-        if (x <= lo if lo_open else x < lo) or (x >= hi if hi_open else x > hi):
-            raise self.error(path, f"{_show(value)} is out of range", allowed)
-        return x
-
-    def integer(self, path, value, lo=None, hi=None) -> int:
-        x = _to_float(value)
-        lo_t = -math.inf if lo is None else lo
-        hi_t = math.inf if hi is None or hi >= 2 ** 62 else hi
-        allowed = "a whole number " + _range_text(lo_t, hi_t, False, False)
-        if isinstance(value, int) and not isinstance(value, bool):
-            n = value
-        elif x is not None and math.isfinite(x) and float(x).is_integer() and abs(x) < 2 ** 63:
-            n = int(x)
-        else:
-            raise self.error(path, f"{_show(value)} is not a whole number", allowed)
-        if (lo is not None and n < lo) or (hi is not None and n > hi):
-            raise self.error(path, f"{n} is out of range", allowed)
-        return n
-
-    def text(self, path, value, choices=None, what="text") -> str:
-        if not isinstance(value, str) or not value.strip():
-            raise self.error(path, f"{_show(value)} is not {what}",
-                             ", ".join(choices) if choices else None)
-        value = value.strip()
-        if choices is not None and value not in choices:
-            hint = difflib.get_close_matches(value, list(choices), n=1, cutoff=0.6)
-            msg = f"{value!r} is not allowed" + (f" (did you mean {hint[0]!r}?)" if hint else "")
-            raise self.error(path, msg, ", ".join(choices))
-        return value
-
-    def boolean(self, path, value) -> bool:
-        if not isinstance(value, bool):
-            raise self.error(path, f"{_show(value)} is not true or false", "true, false")
-        return value
-
-    def name_list(self, path, value, choices, what="names", allow_word: str | None = None):
-        """A list of names from ``choices`` (or the single word ``allow_word``)."""
-        if allow_word is not None and value == allow_word:
-            return allow_word
-        allowed = (f"{allow_word} or " if allow_word else "") + "a list of " + ", ".join(choices)
-        if isinstance(value, str):
-            value = [v.strip() for v in value.split(",")] if "," in value else [value]
-        if not isinstance(value, list) or not value:
-            raise self.error(path, f"expected a list of {what}, got {_show(value)}", allowed)
-        out = []
-        for i, v in enumerate(value):
-            if not isinstance(v, str) or v not in choices:
-                raise self.error(_join(path, i), f"{_show(v)} is not one of the {what}", allowed)
-            if v in out:
-                raise self.error(_join(path, i), f"{v!r} is named twice", allowed)
-            out.append(v)
-        return tuple(out)
-
-
-def _kind(value) -> str:
-    if value is None:
-        return "nothing"
-    if isinstance(value, bool):
-        return f"{value!r} (true/false)"
-    if isinstance(value, dict):
-        return "a mapping"
-    if isinstance(value, list):
-        return "a list"
-    if isinstance(value, str):
-        return f"text {_show(value)}"
-    if isinstance(value, (int, float)):
-        return f"the number {value!r}"
-    return f"{type(value).__name__} {_show(value)}"
-
-
-def _show(value) -> str:
-    text = repr(value)
-    return text if len(text) <= 60 else text[:57] + "..."
-
-
-def _to_float(value) -> float | None:
-    if isinstance(value, bool):
-        return None
-    if isinstance(value, (int, float)):
-        try:
-            return float(value)
-        except OverflowError:
-            return math.inf
-    if isinstance(value, str):
-        # PyYAML reads 4e6 (no dot) as text: take it as the number users meant
-        s = value.strip()
-        if not re.fullmatch(r"[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?", s):
-            return None
-        try:
-            return float(s)
-        except (ValueError, OverflowError):
-            return None
-    return None
-
-
-_UNIT_STEMS = {"length": "mm", "width": "mm", "thickness": "mm", "volume": "mm3",
-               "density": "kg_m3", "model_density": "kg_m3", "shear_modulus": "mpa",
-               "drop_height": "mm"}
-
-
-def _unit_hint(key: str, keys) -> str | None:
-    """For ``shear_modulus_gpa`` when ``shear_modulus_mpa`` is allowed: say the unit."""
-    for k in keys:
-        for stem, unit in _UNIT_STEMS.items():
-            if k == f"{stem}_{unit}" and key.startswith(stem) and key != k:
-                rest = key[len(stem):].lstrip("_")
-                if rest and not rest.startswith(("density", "modulus")):
-                    return f"{stem.replace('_', ' ')} is typed in {unit.replace('_', '/')}: key {k}"
-    return None
 
 
 # ======================================================================================
@@ -445,136 +198,6 @@ class FixedParameter:
 
 
 @dataclass(frozen=True)
-class DataSource:
-    """Responses from a CSV file instead of DEM runs; ``columns`` renames CSV columns to
-    study names (parameter names or symbols, responses)."""
-
-    path: Path
-    columns: dict = field(default_factory=dict)
-
-
-@dataclass(frozen=True)
-class ScreeningStage:
-    """Plackett-Burman screening: ``runs`` (12/20/24) on ``factors`` at their low/high; the
-    unused columns are ``dummies`` dummy columns; factors with p < ``alpha`` are significant."""
-
-    runs: int
-    factors: tuple[str, ...]
-    dummies: int
-    alpha: float = 0.05
-    replicates: int = 1
-    data: DataSource | None = None
-    name: str = "screening"
-
-
-@dataclass(frozen=True)
-class SteepestAscentStage:
-    """Path of steepest ascent: ``factors`` (or "significant"), ``steps`` points; direction
-    "screening" (from the screening model, ``key_step`` coded units per step for the largest
-    effect) or a mapping name -> step per run (units typed) from ``start`` (default centre)."""
-
-    factors: tuple[str, ...] | str
-    steps: int
-    direction: str | dict
-    start: dict | None
-    key_step: float
-    response: str
-    sense: str
-    replicates: int = 1
-    data: DataSource | None = None
-    name: str = "steepest_ascent"
-
-
-@dataclass(frozen=True)
-class ResponseSurfaceStage:
-    """Box-Behnken (bbd) or central composite (ccd, axial ``alpha``) design on ``factors`` (or
-    "significant"), ``center`` centre points; ``ranges`` name -> (low, high) in units typed,
-    or "steepest_ascent" (set from the path), or None (the parameters' ranges)."""
-
-    design: str
-    factors: tuple[str, ...] | str
-    alpha: str | float | None
-    center: int
-    ranges: dict | str | None
-    replicates: int = 1
-    data: DataSource | None = None
-    name: str = "response_surface"
-
-
-@dataclass(frozen=True)
-class SurrogateStage:
-    """Surrogate fitted to the response-surface runs: ``kind`` quadratic | gp, ``model``
-    full | reduced (backward elimination), for ``responses`` (default: all)."""
-
-    kind: str
-    model: str
-    responses: tuple[str, ...]
-    name: str = "surrogate"
-
-
-@dataclass(frozen=True)
-class Objective:
-    """relative_error |y - target| / |target| * 100 % (target default: the measurement mean),
-    or a response to minimize / maximize as it is."""
-
-    response: str
-    kind: str
-    target: float | None = None
-
-
-@dataclass(frozen=True)
-class OptimisationStage:
-    """NSGA-II on the surrogates: objectives, population, generations, seed, the compromise
-    rule (minimax | utopia | knee | weights), bounds name -> (low, high) in units typed."""
-
-    objectives: tuple[Objective, ...]
-    population: int
-    generations: int
-    seed: int
-    compromise: str
-    weights: dict | None
-    bounds: dict | None
-    allow_extrapolation: bool = False
-    on_unreachable: str = "stop"
-    extend: dict | None = None      # on_unreachable: extend -> limits, steps, step, center
-    name: str = "optimisation"
-
-
-@dataclass(frozen=True)
-class VerificationStage:
-    """DEM re-runs at the chosen point(s): ``replicates`` (new seeds), t-test ``test``
-    (welch | one_sample) at ``alpha``; ``points`` Pareto points; ``params`` a given point."""
-
-    replicates: int
-    alpha: float
-    test: str
-    points: int
-    params: dict | None
-    responses: tuple[str, ...]
-    data: DataSource | None = None
-    tolerance_pct: float = 3.0
-    name: str = "verification"
-
-
-@dataclass(frozen=True)
-class AdaptiveStage:
-    """Gaussian processes choose the runs (:func:`calibrate.adaptive.calibrate_adaptive`):
-    ``initial`` space-filling runs, then rounds of ``batch``, at most ``max_runs``, over
-    ``factors`` in their low..high; the stop within ``tolerance_pct`` of every target."""
-
-    factors: tuple[str, ...]
-    initial: int | None
-    batch: int
-    max_runs: int
-    tolerance_pct: float
-    on_unreachable: str = "stop"
-    ranges: dict | None = None       # factor -> (low, high), units typed; default low..high
-    data: None = None
-    replicates: int = 1
-    name: str = "adaptive"
-
-
-@dataclass(frozen=True)
 class RunnerConfig:
     """Where runs go: ``workers`` local processes, or a Dask ``scheduler`` address;
     ``retries`` of a run whose worker was lost; Numba ``threads_per_worker``."""
@@ -583,22 +206,6 @@ class RunnerConfig:
     scheduler: str | None = None
     retries: int = 2
     threads_per_worker: int | None = None
-
-
-@dataclass(frozen=True)
-class Stages:
-    """The stages of a study; a stage left out or skipped is None."""
-
-    screening: ScreeningStage | None = None
-    steepest_ascent: SteepestAscentStage | None = None
-    response_surface: ResponseSurfaceStage | None = None
-    adaptive: AdaptiveStage | None = None
-    surrogate: SurrogateStage | None = None
-    optimisation: OptimisationStage | None = None
-    verification: VerificationStage | None = None
-
-    def enabled(self) -> list[str]:
-        return [s for s in STAGE_ORDER if getattr(self, s) is not None]
 
 
 @dataclass(frozen=True)
@@ -772,24 +379,6 @@ _MEAS_KEYS = {"mean": "", "sd": "", "n": "", "unit": ""}
 _PARAM_KEYS = {"name": "", "symbol": "", "maps_to": "", "unit": "", "low": "", "high": "",
                "hold": "", "description": ""}
 _RUNNER_KEYS = {"workers": "", "scheduler": "", "retries": "", "threads_per_worker": ""}
-_STAGE_KEYS = {
-    "screening": {"skip": "", "runs": "", "factors": "", "dummies": "", "alpha": "",
-                  "replicates": "", "data": ""},
-    "steepest_ascent": {"skip": "", "factors": "", "steps": "", "direction": "", "start": "",
-                        "key_step": "", "response": "", "sense": "", "replicates": "",
-                        "data": ""},
-    "response_surface": {"skip": "", "design": "", "factors": "", "alpha": "", "center": "",
-                         "ranges": "", "replicates": "", "data": ""},
-    "adaptive": {"skip": "", "factors": "", "initial": "", "batch": "", "max_runs": "",
-                 "tolerance_pct": "", "on_unreachable": "", "ranges": ""},
-    "surrogate": {"skip": "", "kind": "", "model": "", "responses": ""},
-    "optimisation": {"skip": "", "objectives": "", "population": "", "generations": "",
-                     "seed": "", "compromise": "", "weights": "", "bounds": "",
-                     "allow_extrapolation": "", "on_unreachable": "", "extend": ""},
-    "verification": {"skip": "", "replicates": "", "alpha": "", "test": "", "points": "",
-                     "params": "", "responses": "", "data": "", "tolerance_pct": ""},
-}
-PB_SIZES = (12, 20, 24)
 
 
 def load_study(path) -> Study:
@@ -823,10 +412,10 @@ def loads_study(text: str, path="<string>") -> Study:
     except Exception as exc:   # PyYAML lets a few constructor errors through (bad dates)
         raise StudyError(path, "", f"not valid YAML ({type(exc).__name__}: {exc})", "YAML") from None
     try:
-        lines, dups = _node_lines(root)
+        lines, dups = node_lines(root)
     except RecursionError:
         raise StudyError(path, "", "not valid YAML (nested too deeply)", "YAML") from None
-    rd = _Reader(path, lines)
+    rd = Reader(path, lines)
     if dups:
         key, first, second = dups[0]
         raise StudyError(path, key, f"given twice (lines {first} and {second})",
@@ -839,11 +428,11 @@ def loads_study(text: str, path="<string>") -> Study:
         raise StudyError(path, "", "nested too deeply", "a study mapping") from None
 
 
-def _build(rd: _Reader, doc, path: Path) -> Study:
+def _build(rd: Reader, doc, path: Path) -> Study:
     top = rd.mapping("", doc, _TOP_KEYS, required=("seed",), what="a mapping of study keys")
     name = rd.text("name", top["name"]) if "name" in top else path.stem
     description = rd.text("description", top["description"]) if top.get("description") else ""
-    seed = rd.integer("seed", top["seed"], 0, _MAX_SEED)
+    seed = rd.integer("seed", top["seed"], 0, MAX_SEED)
     output = Path(rd.text("output", top["output"], what="a folder name")) if "output" in top \
         else Path("results") / path.stem
     replicates = rd.integer("replicates", top.get("replicates", 1), 1, 1000)
@@ -874,11 +463,11 @@ def _build(rd: _Reader, doc, path: Path) -> Study:
         raise rd.error("labtest", "missing key 'wall': several wall materials are defined",
                        ", ".join(walls))
     settings = rd.mapping("labtest.settings", labtest_raw.get("settings"),
-                          _AnyKeys(), what="a mapping of settings")
+                          AnyKeys(), what="a mapping of settings")
     fidelity = top.get("fidelity")
     if isinstance(fidelity, str):        # a lab test's named preset: fidelity: reduced
         fidelity = {"fidelity": rd.text("fidelity", fidelity, what="a preset name")}
-    fidelity = rd.mapping("fidelity", fidelity, _AnyKeys(),
+    fidelity = rd.mapping("fidelity", fidelity, AnyKeys(),
                           what="a mapping of settings (or a preset name)")
     both = sorted(set(settings) & set(fidelity))
     if both:
@@ -912,8 +501,8 @@ def _build(rd: _Reader, doc, path: Path) -> Study:
                 raise rd.error(f"fixed.{lab}", f"{lab} is already given by material.{key} "
                                "(the material's value is used; a parameter may vary it)",
                                f"leave {lab} out of fixed")
-    stages = _stages(rd, top.get("stages"), parameters, responses, measurements, replicates,
-                     seed, path)
+    stages = read_stages(rd, top.get("stages"), parameters, responses, measurements,
+                         replicates, seed, path)
     study = Study(path=path, name=name, description=description, seed=seed, output=output,
                   replicates=replicates, on_failure=on_failure, runner=runner, material=material,
                   walls=walls, labtest=LabTestSpec(lab_name, wall, dict(settings), responses),
@@ -925,16 +514,6 @@ def _build(rd: _Reader, doc, path: Path) -> Study:
     return study
 
 
-class _AnyKeys(dict):
-    """A key set that takes every name (lab-test settings are checked by the lab test)."""
-
-    def __contains__(self, key):
-        return True
-
-    def __iter__(self):
-        return iter(["any setting of the lab test"])
-
-
 def _free_names(rd, path, value) -> tuple[str, ...]:
     if isinstance(value, str):
         value = [value]
@@ -942,10 +521,10 @@ def _free_names(rd, path, value) -> tuple[str, ...]:
     out = []
     for i, v in enumerate(seq):
         if not isinstance(v, str) or not _NAME.match(v):
-            raise rd.error(_join(path, i), f"{_show(v)} is not a name",
+            raise rd.error(key_path(path, i), f"{show(v)} is not a name",
                            "letters, digits and _ , starting with a letter")
         if v in out:
-            raise rd.error(_join(path, i), f"{v!r} is named twice", "each name once")
+            raise rd.error(key_path(path, i), f"{v!r} is named twice", "each name once")
         out.append(v)
     if not out:
         raise rd.error(path, "the list is empty", "at least one name")
@@ -977,9 +556,9 @@ def _measured(rd, path, value, lo, hi, lo_open, hi_open, unit, factor):
                                  "distribution": "", "shapiro_w": "", "shapiro_p": "",
                                  "volume_of_mean_axes": "", "void_fraction": "", "method": ""})
         if "mean" in value:
-            path, value = _join(path, "mean"), value["mean"]
+            path, value = key_path(path, "mean"), value["mean"]
         elif "value" in value:
-            path, value = _join(path, "value"), value["value"]
+            path, value = key_path(path, "value"), value["value"]
         else:
             raise rd.error(path, "missing key 'mean'", "a number or {mean, sd, n}")
     return rd.number(path, value, lo, hi, lo_open, hi_open, unit) * factor
@@ -1006,7 +585,7 @@ def _material(rd, raw) -> SeedMaterial:
                         "shapiro_w": "", "shapiro_p": "", "volume_of_mean_axes": "", "ci95": ""},
                        required=("mean", "sd"))
         if "distribution" in v and v["distribution"] != "normal":
-            raise rd.error("material.volume_mm3.distribution", f"{_show(v['distribution'])} is not "
+            raise rd.error("material.volume_mm3.distribution", f"{show(v['distribution'])} is not "
                            "supported", "normal")
         mean = rd.number("material.volume_mm3.mean", v["mean"], 0.0, 1e9, True, False, "mm^3")
         sd = rd.number("material.volume_mm3.sd", v["sd"], 0.0, mean, False, True, "mm^3")
@@ -1029,7 +608,7 @@ def _material(rd, raw) -> SeedMaterial:
 
 
 def _walls(rd, raw) -> dict:
-    w = rd.mapping("walls", raw, _AnyKeys(), what="a mapping of wall material names")
+    w = rd.mapping("walls", raw, AnyKeys(), what="a mapping of wall material names")
     out = {}
     for name, spec in w.items():
         path = f"walls.{name}"
@@ -1168,10 +747,10 @@ def _fixed(rd, raw, accepted, parameters) -> dict:
                 unit = rd.text(f"{path}.unit", value["unit"], list(table), what="a unit")
             typed, value = value, value["value"]
             vpath = f"{path}.value"
-        elif isinstance(value, str) and _to_float(value) is None:
+        elif isinstance(value, str) and to_float(value) is None:
             parts = value.strip().split()
             if len(parts) != 2:
-                raise rd.error(path, f"{_show(value)} is not a number with a unit",
+                raise rd.error(path, f"{show(value)} is not a number with a unit",
                                f"e.g. '1.0 {next(iter(table))}' with a unit of " + ", ".join(table))
             value, unit = parts
             if unit not in table:
@@ -1181,7 +760,7 @@ def _fixed(rd, raw, accepted, parameters) -> dict:
             vpath = path
         if unit is None:
             if si != "-":
-                raise rd.error(path, f"{lab} is in {si}: give the unit ('{_show(value)} "
+                raise rd.error(path, f"{lab} is in {si}: give the unit ('{show(value)} "
                                f"{next(iter(table))}' or {{value: ..., unit: ...}})", ", ".join(table))
             unit = "-"
         factor = table[unit]
@@ -1190,382 +769,6 @@ def _fixed(rd, raw, accepted, parameters) -> dict:
                       hi / factor if not math.isinf(hi) else hi, lo_open, hi_open, unit)
         out[lab] = FixedParameter(lab, x * factor, str(typed))
     return out
-
-
-def _data_source(rd, path, raw, base: Path) -> DataSource | None:
-    if raw is None:
-        return None
-    if isinstance(raw, str):
-        spec = {"file": raw}
-    else:
-        spec = rd.mapping(path, raw, {"file": "", "columns": ""}, required=("file",),
-                          what="a file name or {file, columns}")
-    f = rd.text(f"{path}.file" if not isinstance(raw, str) else path, spec["file"],
-                what="a file name")
-    cols = rd.mapping(f"{path}.columns", spec.get("columns"), _AnyKeys(),
-                      what="a mapping CSV column -> study name")
-    for k, v in cols.items():
-        if not isinstance(v, str) or not v:
-            raise rd.error(f"{path}.columns.{k}", f"{_show(v)} is not a name",
-                           "a parameter name or symbol, or a response")
-    p = Path(f)
-    if not p.is_absolute():
-        p = base / p
-    return DataSource(p, dict(cols))
-
-
-def _stage_common(rd, name, raw, default_replicates):
-    path = f"stages.{name}"
-    s = rd.mapping(path, raw, _STAGE_KEYS[name])
-    skip = rd.boolean(f"{path}.skip", s["skip"]) if "skip" in s else False
-    reps = rd.integer(f"{path}.replicates", s["replicates"], 1, 1000) if "replicates" in s \
-        else default_replicates
-    return path, s, skip, reps
-
-
-def _stages(rd, raw, parameters, responses, measurements, replicates, seed, file: Path) -> Stages:
-    st = rd.mapping("stages", raw, _STAGE_KEYS, what="a mapping of stage names")
-    names = [p.name for p in parameters]
-    symbols = {p.symbol: p.name for p in parameters}
-    base = file.parent
-    out: dict = {}
-
-    def factor_list(path, value, allow_significant):
-        if isinstance(value, list):
-            value = [symbols.get(v, v) if isinstance(v, str) else v for v in value]
-        return rd.name_list(path, value, names, "parameters",
-                            "significant" if allow_significant else None)
-
-    def ranges_map(path, value, factors, allow_point=False):
-        r = rd.mapping(path, value, {n: "" for n in names}, what="a mapping name -> [low, high]")
-        res = {}
-        for n, v in r.items():
-            if allow_point and not isinstance(v, (list, dict, bool)):
-                # one value: the factor is held there (optimisation bounds)
-                p = next(q for q in parameters if q.name == n)
-                x = rd.number(f"{path}.{n}", v, unit=p.unit)
-                res[n] = (x, x)
-                continue
-            seq = v if isinstance(v, list) else None
-            if seq is None or len(seq) != 2:
-                raise rd.error(f"{path}.{n}", f"expected [low, high], got {_show(v)}", "[low, high]")
-            p = next(q for q in parameters if q.name == n)
-            lo = rd.number(f"{path}.{n}[0]", seq[0], unit=p.unit)
-            hi = rd.number(f"{path}.{n}[1]", seq[1], unit=p.unit)
-            if not hi > lo:
-                raise rd.error(f"{path}.{n}", f"high ({hi:g}) must exceed low ({lo:g})", "low < high")
-            res[n] = (lo, hi)
-        return res
-
-    # -------------------------------------------------------------- screening
-    if "screening" in st:
-        path, s, skip, reps = _stage_common(rd, "screening", st["screening"], replicates)
-        if not skip:
-            factors = factor_list(f"{path}.factors", s["factors"], False) if "factors" in s \
-                else tuple(names)
-            if len(factors) < 2:
-                raise rd.error(f"{path}.factors" if "factors" in s else "parameters",
-                               f"screening needs at least 2 factors, got {len(factors)}",
-                               "2 to 23 parameters")
-            if "runs" in s:
-                runs = rd.integer(f"{path}.runs", s["runs"])
-                if runs not in PB_SIZES:
-                    raise rd.error(f"{path}.runs", f"{runs} is not a Plackett-Burman size",
-                                   ", ".join(map(str, PB_SIZES)))
-                if runs - 1 < len(factors):
-                    raise rd.error(f"{path}.runs", f"a {runs}-run Plackett-Burman screens at most "
-                                   f"{runs - 1} factors, not {len(factors)}",
-                                   ", ".join(str(r) for r in PB_SIZES if r - 1 >= len(factors)) or "none")
-            else:
-                fits = [r for r in PB_SIZES if r - 1 >= len(factors)]
-                if not fits:
-                    raise rd.error(f"{path}.factors", f"{len(factors)} factors are more than a "
-                                   f"{PB_SIZES[-1]}-run Plackett-Burman screens", "at most 23")
-                runs = fits[0]
-            dummies = runs - 1 - len(factors)
-            if "dummies" in s:
-                d = rd.integer(f"{path}.dummies", s["dummies"], 0)
-                if d != dummies:
-                    raise rd.error(f"{path}.dummies", f"{d} dummy columns do not match: a {runs}-run "
-                                   f"design on {len(factors)} factors leaves {dummies}", str(dummies))
-            alpha = rd.number(f"{path}.alpha", s.get("alpha", 0.05), 0.0, 1.0, True, True)
-            data = _data_source(rd, f"{path}.data", s.get("data"), base)
-            out["screening"] = ScreeningStage(runs, factors, dummies, alpha, reps, data)
-    screening_on = "screening" in out
-
-    # -------------------------------------------------------------- steepest ascent
-    if "steepest_ascent" in st:
-        path, s, skip, reps = _stage_common(rd, "steepest_ascent", st["steepest_ascent"], replicates)
-        if not skip:
-            if "factors" in s:
-                factors = factor_list(f"{path}.factors", s["factors"], True)
-            else:
-                factors = "significant" if screening_on else tuple(names)
-            if factors == "significant" and not screening_on:
-                raise rd.error(f"{path}.factors", "'significant' needs the screening stage, which "
-                               "is skipped", "a list of parameter names")
-            direction = s.get("direction", "screening" if screening_on else None)
-            dpath = f"{path}.direction"
-            if direction is None:
-                raise rd.error(path, "missing key 'direction' (no screening stage to take it from)",
-                               "screening, or a mapping name -> step per run")
-            if isinstance(direction, str):
-                direction = rd.text(dpath, direction, ("screening",))
-                if not screening_on:
-                    raise rd.error(dpath, "'screening' needs the screening stage, which is skipped",
-                                   "a mapping name -> step per run")
-            else:
-                d = rd.mapping(dpath, direction, {n: "" for n in names},
-                               what="'screening' or a mapping name -> step per run")
-                if not d:
-                    raise rd.error(dpath, "the mapping is empty", "name -> step per run")
-                direction = {n: rd.number(f"{dpath}.{n}", v, unit=next(
-                    q.unit for q in parameters if q.name == n)) for n, v in d.items()}
-                if all(v == 0 for v in direction.values()):
-                    raise rd.error(dpath, "every step is zero", "a non-zero step")
-                if "factors" in s and (factors == "significant" or set(factors) != set(direction)):
-                    raise rd.error(dpath, "a given direction names its own factors: it must give a "
-                                   "step for each of stages.steepest_ascent.factors and no other "
-                                   "(or leave factors out)",
-                                   ", ".join(factors) if factors != "significant" else "leave factors out")
-                factors = tuple(direction)
-            start = None
-            if "start" in s:
-                if not isinstance(direction, dict):
-                    raise rd.error(f"{path}.start", "a start point goes with a given direction; a "
-                                   "screening direction starts at the design centre",
-                                   "leave start out")
-                sm = rd.mapping(f"{path}.start", s["start"], {n: "" for n in direction})
-                start = {n: rd.number(f"{path}.start.{n}", v) for n, v in sm.items()}
-            steps = rd.integer(f"{path}.steps", s.get("steps", 5), 2, 100)
-            key_step = rd.number(f"{path}.key_step", s.get("key_step", 1.0), 0.0, 10.0, True, False,
-                                 "coded")
-            if "response" in s:
-                response = rd.text(f"{path}.response", s["response"], list(responses))
-            elif len(responses) == 1:
-                response = responses[0]
-            else:
-                raise rd.error(path, "missing key 'response' (the study has several)",
-                               ", ".join(responses))
-            sense = rd.text(f"{path}.sense", s.get("sense", "toward_target"),
-                            ("toward_target", "ascent", "descent"))
-            if sense == "toward_target" and response not in measurements:
-                raise rd.error(f"{path}.sense", f"toward_target needs a measurement of {response!r} "
-                               "(key measurements)", "ascent, descent")
-            data = _data_source(rd, f"{path}.data", s.get("data"), base)
-            out["steepest_ascent"] = SteepestAscentStage(factors, steps, direction, start, key_step,
-                                                         response, sense, reps, data)
-
-    # -------------------------------------------------------------- response surface
-    if "response_surface" in st:
-        path, s, skip, reps = _stage_common(rd, "response_surface", st["response_surface"], replicates)
-        if not skip:
-            design = rd.text(f"{path}.design", s.get("design"), ("bbd", "ccd")) if "design" in s \
-                else None
-            if design is None:
-                raise rd.error(path, "missing key 'design'", "bbd, ccd")
-            if "factors" in s:
-                factors = factor_list(f"{path}.factors", s["factors"], True)
-            elif screening_on:
-                factors = "significant"
-            else:
-                factors = tuple(names)
-            if factors == "significant" and not screening_on:
-                raise rd.error(f"{path}.factors", "'significant' needs the screening stage, which "
-                               "is skipped", "a list of parameter names")
-            if factors != "significant":
-                need = 3 if design == "bbd" else 2
-                if len(factors) < need:
-                    raise rd.error(f"{path}.factors" if "factors" in s else "parameters",
-                                   f"a {design} design needs at least {need} factors, got "
-                                   f"{len(factors)}", f"{need} or more parameters")
-            alpha = None
-            if "alpha" in s:
-                if design != "ccd":
-                    raise rd.error(f"{path}.alpha", "alpha is the axial distance of a central "
-                                   "composite design (design: ccd)", "leave alpha out for bbd")
-                a = s["alpha"]
-                if isinstance(a, str) and _to_float(a) is None:
-                    alpha = rd.text(f"{path}.alpha", a, ("rotatable", "face", "inscribed"))
-                else:
-                    alpha = rd.number(f"{path}.alpha", a, 0.0, 10.0, True, False, "coded")
-            elif design == "ccd":
-                alpha = "rotatable"
-            center = rd.integer(f"{path}.center", s.get("center", 3 if design == "bbd" else 5), 0, 100)
-            ranges = None
-            if "ranges" in s:
-                if isinstance(s["ranges"], str):
-                    ranges = rd.text(f"{path}.ranges", s["ranges"], ("steepest_ascent",))
-                    if "steepest_ascent" not in out:
-                        raise rd.error(f"{path}.ranges", "'steepest_ascent' needs the steepest-ascent "
-                                       "stage, which is skipped", "a mapping name -> [low, high]")
-                else:
-                    ranges = ranges_map(f"{path}.ranges", s["ranges"], factors)
-            data = _data_source(rd, f"{path}.data", s.get("data"), base)
-            out["response_surface"] = ResponseSurfaceStage(design, factors, alpha, center, ranges,
-                                                           reps, data)
-
-    # -------------------------------------------------------------- surrogate
-    if "surrogate" in st:
-        path, s, skip, _ = _stage_common(rd, "surrogate", st["surrogate"], replicates)
-        if not skip:
-            kind = rd.text(f"{path}.kind", s.get("kind", "quadratic"), ("quadratic", "gp"))
-            model = rd.text(f"{path}.model", s.get("model", "full"), ("full", "reduced"))
-            resp = rd.name_list(f"{path}.responses", s["responses"], responses, "responses") \
-                if "responses" in s else tuple(responses)
-            if "response_surface" not in out:
-                raise rd.error(path, "a surrogate is fitted to the response-surface runs, and that "
-                               "stage is skipped", "skip: true, or a response_surface stage")
-            out["surrogate"] = SurrogateStage(kind, model, resp)
-
-    # -------------------------------------------------------------- optimisation
-    if "optimisation" in st:
-        path, s, skip, _ = _stage_common(rd, "optimisation", st["optimisation"], replicates)
-        if not skip:
-            if "surrogate" not in out:
-                raise rd.error(path, "the optimisation runs on the surrogates, and the surrogate "
-                               "stage is skipped", "skip: true, or a surrogate stage")
-            objs_raw = rd.sequence(f"{path}.objectives", s.get("objectives"), "a list of objectives")
-            if not objs_raw:
-                raise rd.error(f"{path}.objectives", "the list is empty", "at least one objective")
-            objs = []
-            for i, o in enumerate(objs_raw):
-                opath = f"{path}.objectives[{i}]"
-                om = rd.mapping(opath, o, {"response": "", "kind": "", "target": ""},
-                                required=("response",))
-                resp = rd.text(f"{opath}.response", om["response"], list(out["surrogate"].responses))
-                kind = rd.text(f"{opath}.kind", om.get("kind", "relative_error"),
-                               ("relative_error", "minimize", "maximize"))
-                target = None
-                if kind == "relative_error":
-                    if "target" in om:
-                        target = rd.number(f"{opath}.target", om["target"])
-                    elif resp in measurements:
-                        target = measurements[resp].mean
-                    else:
-                        raise rd.error(opath, f"missing key 'target' (no measurement of {resp!r})",
-                                       "a number, or a measurements entry")
-                    if target == 0:
-                        raise rd.error(f"{opath}.target", "a relative error needs a target other "
-                                       "than 0", "a non-zero number")
-                elif "target" in om:
-                    raise rd.error(f"{opath}.target", f"a {kind} objective has no target",
-                                   "leave target out, or kind: relative_error")
-                if any(x.response == resp for x in objs):
-                    raise rd.error(f"{opath}.response", f"{resp!r} has an objective already",
-                                   "one objective per response")
-                objs.append(Objective(resp, kind, target))
-            pop = rd.integer(f"{path}.population", s.get("population", 200), 4, 100000)
-            gen = rd.integer(f"{path}.generations", s.get("generations", 600), 1, 1000000)
-            oseed = rd.integer(f"{path}.seed", s["seed"], 0, _MAX_SEED) if "seed" in s \
-                else derive_seed(seed, "optimisation", 0, 0)
-            compromise = rd.text(f"{path}.compromise", s.get("compromise", "minimax"),
-                                 ("minimax", "utopia", "knee", "weights"))
-            weights = None
-            if compromise == "weights":
-                if "weights" not in s:
-                    raise rd.error(path, "missing key 'weights' (compromise: weights needs a weight "
-                                   "per objective)", "weights: {response: weight >= 0}")
-                wm = rd.mapping(f"{path}.weights", s.get("weights"), {o.response: "" for o in objs},
-                                required=tuple(o.response for o in objs))
-                weights = {k: rd.number(f"{path}.weights.{k}", v, 0.0) for k, v in wm.items()}
-                if not any(weights.values()):
-                    raise rd.error(f"{path}.weights", "every weight is zero", "a positive weight")
-            elif "weights" in s:
-                raise rd.error(f"{path}.weights", "weights go with compromise: weights",
-                               "leave weights out, or compromise: weights")
-            bounds = ranges_map(f"{path}.bounds", s["bounds"], None, allow_point=True) \
-                if "bounds" in s else None
-            allow = rd.boolean(f"{path}.allow_extrapolation", s["allow_extrapolation"]) \
-                if "allow_extrapolation" in s else False
-            on_unreach = rd.text(f"{path}.on_unreachable", s.get("on_unreachable", "stop"),
-                                 ("stop", "continue", "extend"))
-            extend = None
-            if on_unreach == "extend":
-                if "extend" not in s:
-                    raise rd.error(path, "on_unreachable: extend needs the limits the extension "
-                                   "may reach (key extend)", "extend: {limits: {name: [low, "
-                                   "high]}, steps: 4, step: 1.0, center: 3}")
-                em = rd.mapping(f"{path}.extend", s["extend"],
-                                {"limits": "", "steps": "", "step": "", "center": ""},
-                                required=("limits",))
-                extend = {"limits": ranges_map(f"{path}.extend.limits", em["limits"], None),
-                          "steps": rd.integer(f"{path}.extend.steps", em.get("steps", 4), 1, 20),
-                          "step": rd.number(f"{path}.extend.step", em.get("step", 1.0), 0.0, 5.0,
-                                            True),
-                          "center": rd.integer(f"{path}.extend.center", em.get("center", 3), 1, 20)}
-            elif "extend" in s:
-                raise rd.error(f"{path}.extend", "extend goes with on_unreachable: extend",
-                               "leave extend out, or on_unreachable: extend")
-            out["optimisation"] = OptimisationStage(tuple(objs), pop, gen, oseed, compromise,
-                                                    weights, bounds, allow, on_unreach, extend)
-
-    # -------------------------------------------------------------- adaptive
-    if "adaptive" in st:
-        path = "stages.adaptive"
-        s = rd.mapping(path, st["adaptive"], _STAGE_KEYS["adaptive"])
-        skip = rd.boolean(f"{path}.skip", s["skip"]) if "skip" in s else False
-        if not skip:
-            for other in ("screening", "steepest_ascent", "response_surface", "surrogate",
-                          "optimisation"):
-                if other in out:
-                    raise rd.error(path, f"the adaptive stage replaces stage {other}; a study "
-                                   "runs one or the other", f"skip: true for stage {other}, or "
-                                   "no adaptive stage")
-            fs = factor_list(f"{path}.factors", s["factors"], False) if "factors" in s \
-                else tuple(names)
-            if not fs:
-                raise rd.error(f"{path}.factors", "no factor to calibrate", "parameter names")
-            targets = [r for r in responses if r in measurements]
-            if not targets:
-                raise rd.error(path, "no response has a measurement to calibrate against",
-                               "a measurements entry")
-            batch = rd.integer(f"{path}.batch", s.get("batch", 2), 1, 100)
-            max_runs = rd.integer(f"{path}.max_runs", s.get("max_runs", 12), len(fs) + 1, 10000)
-            initial = rd.integer(f"{path}.initial", s["initial"], len(fs) + 1, max_runs) \
-                if "initial" in s else None
-            tol = rd.number(f"{path}.tolerance_pct", s.get("tolerance_pct", 3.0), 0.0, 100.0,
-                            True, True)
-            on_unreach = rd.text(f"{path}.on_unreachable", s.get("on_unreachable", "stop"),
-                                 ("stop", "continue"))
-            rg = ranges_map(f"{path}.ranges", s["ranges"], fs) if "ranges" in s else None
-            out["adaptive"] = AdaptiveStage(tuple(fs), initial, batch, max_runs, tol, on_unreach,
-                                            rg)
-
-    # -------------------------------------------------------------- verification
-    if "verification" in st:
-        path, s, skip, _ = _stage_common(rd, "verification", st["verification"], replicates)
-        if not skip:
-            reps = rd.integer(f"{path}.replicates", s.get("replicates", 5), 2, 1000)
-            alpha = rd.number(f"{path}.alpha", s.get("alpha", 0.05), 0.0, 1.0, True, True)
-            test = rd.text(f"{path}.test", s.get("test", "welch"), ("welch", "one_sample"))
-            points = rd.integer(f"{path}.points", s.get("points", 1), 1, 100)
-            params = None
-            if "params" in s:
-                pm = rd.mapping(f"{path}.params", s["params"], {n: "" for n in names})
-                params = {}
-                for n, v in pm.items():
-                    q = next(q for q in parameters if q.name == n)
-                    params[n] = rd.number(f"{path}.params.{n}", v, unit=q.unit)
-            elif "optimisation" not in out and "adaptive" not in out:
-                raise rd.error(path, "nothing to verify: the optimisation stage is skipped and no "
-                               "params are given", "params: {name: value}, or an optimisation "
-                               "or adaptive stage")
-            resp = rd.name_list(f"{path}.responses", s["responses"], responses, "responses") \
-                if "responses" in s else tuple(r for r in responses if r in measurements)
-            for i, r in enumerate(resp):
-                if r not in measurements:
-                    raise rd.error(f"{path}.responses[{i}]", f"no measurement of {r!r} to compare "
-                                   "with (key measurements)", ", ".join(measurements) or "none")
-            if not resp:
-                raise rd.error(path, "no response has a measurement to verify against",
-                               "a measurements entry")
-            data = _data_source(rd, f"{path}.data", s.get("data"), base)
-            tol = rd.number(f"{path}.tolerance_pct", s.get("tolerance_pct", 3.0), 0.0, 100.0,
-                            True, True)
-            out["verification"] = VerificationStage(reps, alpha, test, points, params, resp, data,
-                                                    tol)
-    return Stages(**out)
 
 
 def _check_coherence(rd, study: Study):
@@ -1645,7 +848,7 @@ def _check_labtest_builds(rd, study: Study, settings, fidelity):
 # data files
 
 
-def _read_data(study: Study, stage: str, rd: _Reader | None = None):
+def _read_data(study: Study, stage: str, rd: Reader | None = None):
     import pandas as pd
 
     st = getattr(study.stages, stage)
@@ -1727,7 +930,7 @@ def load_stage_data(study: Study, stage: str):
 def stage_design(study: Study, stage: str, *, factors=None, ranges=None, coefficients=None,
                  ascent: bool | None = None, points=None):
     """The design table of a stage (DataFrame: ``run_id``, every parameter in the units typed,
-    ``<factor>_coded``), as :mod:`calibrate.design` builds it.
+    ``<factor>_coded``), as the stage's module builds it with :mod:`calibrate.design`.
 
     What a stage takes from earlier stages comes in as arguments: ``factors`` (names) where
     the study says "significant"; ``ranges`` {name: (low, high)} where it says
@@ -1736,76 +939,48 @@ def stage_design(study: Study, stage: str, *, factors=None, ranges=None, coeffic
     verification, ``points`` (a list of {name: value}) where the study gives no ``params``.
     Parameters that are not factors hold their ``hold`` value in every row.
     """
-    from calibrate import design as D
-
     st = study.stage(stage)
     if st is None:
         raise UserError(f"study {study.path}: stage {stage} is skipped")
-    names = [p.name for p in study.parameters]
-
-    def resolve_factors(value):
-        if value == "significant":
-            if factors is None:
-                raise UserError(f"stage {stage}: the study takes its factors from screening; "
-                                "pass factors=[...]")
-            return tuple(study.parameter(f).name for f in factors)
-        return tuple(value)
-
-    def held(fs):
-        return {p.name: p.hold for p in study.parameters if p.name not in fs}
-
-    if stage == "screening":
-        fs = st.factors
-        df = D.plackett_burman(study.factor_ranges(fs), runs=st.runs, fixed=held(fs))
-    elif stage == "steepest_ascent":
-        if isinstance(st.direction, dict):
-            fs = tuple(st.direction)
-            start = {n: (st.start or {}).get(n, 0.5 * sum(study.parameter(n).range)) for n in fs}
-            df = D.steepest_path(start, dict(st.direction), st.steps, fixed=held(fs))
-        else:
-            fs = resolve_factors(st.factors)
-            if coefficients is None or ascent is None:
-                raise UserError(f"stage {stage}: the direction comes from screening; pass "
-                                "coefficients={name: coded coefficient} and ascent=True/False")
-            df = D.steepest_from_model({n: float(coefficients[n]) for n in fs},
-                                       study.factor_ranges(fs), st.steps, key_step=st.key_step,
-                                       ascent=bool(ascent))
-            for n, v in held(fs).items():
-                df[n] = v
-    elif stage == "response_surface":
-        fs = resolve_factors(st.factors)
-        box = study.factor_ranges(fs)
-        if isinstance(st.ranges, dict):
-            box.update({n: r for n, r in st.ranges.items() if n in box})
-        if st.ranges == "steepest_ascent" or ranges is not None:
-            if ranges is None:
-                raise UserError(f"stage {stage}: the ranges come from the steepest ascent; pass "
-                                "ranges={name: (low, high)}")
-            box.update({study.parameter(n).name: tuple(r) for n, r in ranges.items()})
-        if st.design == "bbd":
-            df = D.box_behnken(box, center=st.center, fixed=held(fs))
-        else:
-            df = D.central_composite(box, alpha=st.alpha, center=st.center, fixed=held(fs))
-    elif stage == "verification":
-        pts = [st.params] if st.params is not None else points
-        if not pts:
-            raise UserError(f"stage {stage}: pass points=[{{name: value}}, ...] (the chosen "
-                            "parameters)")
-        import pandas as pd
-
-        rows = []
-        for pt in pts:
-            pt = {study.parameter(k).name: float(v) for k, v in pt.items()}
-            rows.append({n: pt.get(n, study.parameter(n).hold) for n in names})
-        df = pd.DataFrame(rows)
-        df.insert(0, "run_id", np.arange(1, len(df) + 1))
-    else:
+    module = STAGES[stage]
+    if not hasattr(module, "design"):
         raise UserError(f"stage {stage} has no design (stages with runs: {', '.join(DESIGN_STAGES)})")
+    df = module.design(study, st, DesignInputs(study, stage, factors, ranges, coefficients,
+                                               ascent, points))
     # every parameter as a column, in the study's order, after run_id
+    names = [p.name for p in study.parameters]
     lead = ["run_id"] + [c for c in df.columns if c == "std_order"]
     coded = [c for c in df.columns if c.endswith("_coded")]
     rest = [c for c in df.columns if c not in lead and c not in coded and c not in names]
     return df[lead + names + rest + coded].reset_index(drop=True)
+
+
+@dataclass(frozen=True)
+class DesignInputs:
+    """What :func:`stage_design` hands a stage's ``design``: the study, the stage's name and
+    what it takes from earlier stages (see :func:`stage_design`)."""
+
+    study: Study
+    stage: str
+    factors: list | None = None
+    ranges: dict | None = None
+    coefficients: dict | None = None
+    ascent: bool | None = None
+    points: list | None = None
+
+    def resolve_factors(self, value) -> tuple[str, ...]:
+        """The stage's factors: as the study names them, or the ``factors`` passed in where
+        it says "significant"."""
+        if value == "significant":
+            if self.factors is None:
+                raise UserError(f"stage {self.stage}: the study takes its factors from screening; "
+                                "pass factors=[...]")
+            return tuple(self.study.parameter(f).name for f in self.factors)
+        return tuple(value)
+
+    def held(self, fs) -> dict:
+        """name -> hold value of every parameter that is not a factor."""
+        return {p.name: p.hold for p in self.study.parameters if p.name not in fs}
 
 
 def design_problems(study: Study, design) -> list[str]:
@@ -1822,7 +997,7 @@ def design_problems(study: Study, design) -> list[str]:
             i = int(np.flatnonzero(bad)[0])
             out.append(f"design row {i + 1} sets {p.name} = {vals[i] / p.si_factor:.6g} {p.unit}".rstrip(" -")
                        + f", outside the range of {p.maps_to} "
-                       + _range_text(lo / p.si_factor, hi / p.si_factor, lo_open, hi_open, p.unit))
+                       + range_text(lo / p.si_factor, hi / p.si_factor, lo_open, hi_open, p.unit))
     return out
 
 
@@ -1921,20 +1096,18 @@ def summarize(study: Study) -> list[str]:
         if st is None:
             L.append(f"  stage {s}: skipped")
             continue
-        text = _stage_text(study, s, st)
+        text = STAGES[s].describe(study, st)
         if s in DESIGN_STAGES:
             if st.data is not None:
                 n_rows = len(_read_data(study, s))
                 text += f"; responses from {st.data.path} ({n_rows} rows)"
             else:
-                n = _static_run_count(study, s, st)
-                if n is not None:
+                n = STAGES[s].planned_runs(study, st)
+                if isinstance(n, int):
                     total += n
                     text += f"; {n} runs"
-                elif s == "adaptive":
-                    text += f"; {st.max_runs} runs at most, chosen as it goes"
                 else:
-                    text += "; runs set by the earlier stages"
+                    text += f"; {n}"
         L.append(f"  stage {s}: {text}")
     r = study.runner
     where = f"Dask scheduler {r.scheduler}" if r.scheduler else \
@@ -1942,56 +1115,3 @@ def summarize(study: Study) -> list[str]:
     L.append(f"  runner: {where}, {r.retries} retries of a lost run; on failure: {study.on_failure}")
     L.append(f"  DEM runs known before running: {total}")
     return L
-
-
-def _stage_text(study, s, st) -> str:
-    if s == "screening":
-        return (f"Plackett-Burman {st.runs} runs on {', '.join(st.factors)} ({st.dummies} dummy "
-                f"columns), alpha {st.alpha:g}, {st.replicates} replicate(s)")
-    if s == "steepest_ascent":
-        fs = st.factors if isinstance(st.factors, str) else ", ".join(st.factors)
-        d = "from screening" if st.direction == "screening" else \
-            ", ".join(f"{k} {v:+g}/step" for k, v in st.direction.items())
-        return f"{st.steps} steps on {fs}, direction {d}, {st.sense} on {st.response}"
-    if s == "response_surface":
-        fs = st.factors if isinstance(st.factors, str) else ", ".join(st.factors)
-        a = f", alpha {st.alpha}" if st.design == "ccd" else ""
-        rg = "" if st.ranges is None else (" ranges from steepest ascent" if isinstance(st.ranges, str)
-                                            else ", ranges " + ", ".join(f"{k} {lo:g}..{hi:g}" for k, (lo, hi)
-                                                                         in st.ranges.items()))
-        return f"{st.design} on {fs}{a}, {st.center} centre points{rg}, {st.replicates} replicate(s)"
-    if s == "surrogate":
-        return f"{st.kind} ({st.model}) for {', '.join(st.responses)}"
-    if s == "optimisation":
-        objs = ", ".join(f"{o.kind} {o.response}"
-                         + (f" (target {o.target:g})" if o.target is not None else "")
-                         for o in st.objectives)
-        return (f"NSGA-II population {st.population}, {st.generations} generations, seed {st.seed}; "
-                f"{objs}; compromise {st.compromise}")
-    if s == "adaptive":
-        init = st.initial if st.initial is not None else "2 x factors + 2"
-        return (f"Gaussian processes choose the runs on {', '.join(st.factors)}: {init} "
-                f"space-filling, then rounds of {st.batch}, at most {st.max_runs}")
-    if s == "verification":
-        pt = "the given point" if st.params else (
-            "the adaptive stage's compromise" if study.stages.adaptive is not None
-            else f"{st.points} Pareto point(s)")
-        return f"{st.replicates} replicates at {pt}, {st.test} t-test at alpha {st.alpha:g}"
-    return ""
-
-
-def _static_run_count(study, s, st) -> int | None:
-    try:
-        if s == "screening":
-            return st.runs * st.replicates
-        if s == "steepest_ascent":
-            return st.steps * st.replicates
-        if s == "response_surface":
-            if st.factors == "significant" or st.ranges == "steepest_ascent":
-                return None
-            return len(stage_design(study, s)) * st.replicates
-        if s == "verification":
-            return st.replicates * (1 if st.params else st.points)
-    except UserError:
-        return None
-    return None

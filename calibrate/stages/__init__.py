@@ -1,0 +1,87 @@
+"""The stages of a study, one module each, registered in :data:`STAGES` (in the order they run).
+
+A stage module holds everything about its stage:
+
+- ``Stage``: its frozen dataclass (the study's ``stages.<name>`` block, validated), and
+  ``KEYS``, the keys that block may have;
+- ``parse(ctx, raw)``: reads the block (``ctx``: a :class:`~calibrate.stages.reading.StageReader`
+  that holds the stages read before it); None when the stage is skipped;
+- ``RUNS_LAB_TESTS``: whether its points are lab-test runs (or rows of its ``data:`` file);
+  ``CHOOSES_ITS_RUNS`` where those points are chosen while it runs;
+- ``design(study, st, given)``, for a stage with a design known before it runs:
+  the design table (:func:`calibrate.study.stage_design` adds the columns every design has);
+- ``run(ctx, st)``: its execution (``ctx``: a :class:`~calibrate.stages.running.StageContext`),
+  keeping what it passes on in the study's outcome;
+- ``describe(study, st)`` and ``planned_runs(study, st)`` (the number of runs, or a text
+  saying why it is not known yet) for ``calibrate check``;
+- ``report(study, out, sec, df, tmp)``: what it adds to the report section of its runs, or
+  ``report_section(study, out, tmp)``: a report section of its own.
+
+A new stage is a new module and one line of :data:`STAGES`.
+"""
+from __future__ import annotations
+
+import dataclasses
+
+from calibrate.stages import (adaptive, optimisation, response_surface, screening,
+                              steepest_ascent, surrogate, verification)
+from calibrate.stages.adaptive import AdaptiveStage
+from calibrate.stages.optimisation import Objective, OptimisationStage
+from calibrate.stages.response_surface import ResponseSurfaceStage
+from calibrate.stages.screening import PB_SIZES, ScreeningStage
+from calibrate.stages.steepest_ascent import SteepestAscentStage
+from calibrate.stages.surrogate import SurrogateStage
+from calibrate.stages.verification import VerificationStage
+
+__all__ = [
+    "STAGES", "STAGE_ORDER", "DESIGN_STAGES", "READ_ORDER", "Stages", "read_stages",
+    "ScreeningStage", "SteepestAscentStage", "ResponseSurfaceStage", "AdaptiveStage",
+    "SurrogateStage", "Objective", "OptimisationStage", "VerificationStage", "PB_SIZES",
+]
+
+# name -> stage module, in the order the stages run
+STAGES = {
+    "screening": screening,
+    "steepest_ascent": steepest_ascent,
+    "response_surface": response_surface,
+    "adaptive": adaptive,
+    "surrogate": surrogate,
+    "optimisation": optimisation,
+    "verification": verification,
+}
+STAGE_ORDER = tuple(STAGES)
+# stages whose points are lab-test runs (or rows of a data file): those with a design first,
+# then those that choose their points while they run (the adaptive stage)
+DESIGN_STAGES = tuple(sorted((n for n, m in STAGES.items() if m.RUNS_LAB_TESTS),
+                            key=lambda n: getattr(STAGES[n], "CHOOSES_ITS_RUNS", False)))
+# the order a study file's stages are read in: each checks the stages read before it (the
+# adaptive stage, that none of the stages it replaces is there)
+READ_ORDER = ("screening", "steepest_ascent", "response_surface", "surrogate", "optimisation",
+              "adaptive", "verification")
+
+
+def _enabled(self) -> list[str]:
+    return [s for s in STAGE_ORDER if getattr(self, s) is not None]
+
+
+Stages = dataclasses.make_dataclass(
+    "Stages", [(name, f"{module.Stage.__name__} | None", dataclasses.field(default=None))
+               for name, module in STAGES.items()],
+    frozen=True, namespace={"enabled": _enabled,
+                            "__doc__": "The stages of a study; a stage left out or skipped is None."})
+Stages.__module__ = __name__
+
+
+def read_stages(rd, raw, parameters, responses, measurements, replicates, seed, file) -> Stages:
+    """The ``stages:`` block of a study file, each stage read by its module."""
+    from calibrate.stages.reading import StageReader
+
+    st = rd.mapping("stages", raw, {name: module.KEYS for name, module in STAGES.items()},
+                    what="a mapping of stage names")
+    ctx = StageReader(rd, parameters, responses, measurements, replicates, seed, file)
+    for name in READ_ORDER:
+        if name in st:
+            stage = STAGES[name].parse(ctx, st[name])
+            if stage is not None:
+                ctx.read[name] = stage
+    return Stages(**ctx.read)

@@ -1,0 +1,187 @@
+"""Verification: DEM re-runs with new seeds at the chosen point(s) (the compromise, more
+Pareto points, the adaptive stage's compromise, or given ``params``), t-tests against the lab."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from calibrate.errors import UserError
+from calibrate.stages.reading import DataSource
+
+KEYS = {"skip": "", "replicates": "", "alpha": "", "test": "", "points": "", "params": "",
+        "responses": "", "data": "", "tolerance_pct": ""}
+RUNS_LAB_TESTS = True
+
+
+@dataclass(frozen=True)
+class VerificationStage:
+    """DEM re-runs at the chosen point(s): ``replicates`` (new seeds), t-test ``test``
+    (welch | one_sample) at ``alpha``; ``points`` Pareto points; ``params`` a given point."""
+
+    replicates: int
+    alpha: float
+    test: str
+    points: int
+    params: dict | None
+    responses: tuple[str, ...]
+    data: DataSource | None = None
+    tolerance_pct: float = 3.0
+    name: str = "verification"
+
+
+Stage = VerificationStage
+
+
+def parse(ctx, raw) -> VerificationStage | None:
+    """``stages.verification`` (None when skipped)."""
+    rd, measurements = ctx.rd, ctx.measurements
+    path, s, skip, _ = ctx.common("verification", raw, KEYS)
+    if skip:
+        return None
+    reps = rd.integer(f"{path}.replicates", s.get("replicates", 5), 2, 1000)
+    alpha = rd.number(f"{path}.alpha", s.get("alpha", 0.05), 0.0, 1.0, True, True)
+    test = rd.text(f"{path}.test", s.get("test", "welch"), ("welch", "one_sample"))
+    points = rd.integer(f"{path}.points", s.get("points", 1), 1, 100)
+    params = None
+    if "params" in s:
+        pm = rd.mapping(f"{path}.params", s["params"], {n: "" for n in ctx.names})
+        params = {}
+        for n, v in pm.items():
+            params[n] = rd.number(f"{path}.params.{n}", v, unit=ctx.parameter(n).unit)
+    elif "optimisation" not in ctx.read and "adaptive" not in ctx.read:
+        raise rd.error(path, "nothing to verify: the optimisation stage is skipped and no "
+                       "params are given", "params: {name: value}, or an optimisation "
+                       "or adaptive stage")
+    resp = rd.name_list(f"{path}.responses", s["responses"], ctx.responses, "responses") \
+        if "responses" in s else tuple(r for r in ctx.responses if r in measurements)
+    for i, r in enumerate(resp):
+        if r not in measurements:
+            raise rd.error(f"{path}.responses[{i}]", f"no measurement of {r!r} to compare "
+                           "with (key measurements)", ", ".join(measurements) or "none")
+    if not resp:
+        raise rd.error(path, "no response has a measurement to verify against",
+                       "a measurements entry")
+    data = ctx.data_source(f"{path}.data", s.get("data"))
+    tol = rd.number(f"{path}.tolerance_pct", s.get("tolerance_pct", 3.0), 0.0, 100.0,
+                    True, True)
+    return VerificationStage(reps, alpha, test, points, params, resp, data, tol)
+
+
+def design(study, st, given):
+    """One row per point: the study's ``params``, else ``given.points``; the other
+    parameters held."""
+    import pandas as pd
+
+    pts = [st.params] if st.params is not None else given.points
+    if not pts:
+        raise UserError(f"stage {given.stage}: pass points=[{{name: value}}, ...] (the chosen "
+                        "parameters)")
+    names = [p.name for p in study.parameters]
+    rows = []
+    for pt in pts:
+        pt = {study.parameter(k).name: float(v) for k, v in pt.items()}
+        rows.append({n: pt.get(n, study.parameter(n).hold) for n in names})
+    df = pd.DataFrame(rows)
+    df.insert(0, "run_id", np.arange(1, len(df) + 1))
+    return df
+
+
+def describe(study, st) -> str:
+    pt = "the given point" if st.params else (
+        "the adaptive stage's compromise" if study.stages.adaptive is not None
+        else f"{st.points} Pareto point(s)")
+    return f"{st.replicates} replicates at {pt}, {st.test} t-test at alpha {st.alpha:g}"
+
+
+def planned_runs(study, st) -> int | str:
+    return st.replicates * (1 if st.params else st.points)
+
+
+def run(ctx, vs) -> None:
+    """Re-run the chosen points with new seeds and compare each with the lab."""
+    from calibrate.study import stage_design
+    from calibrate.verify import LabMeasurement, compare
+
+    study, out = ctx.study, ctx.out
+    pts = list(out.verified_points)
+    if out.optimisation is not None and vs.points > 1:
+        par = out.optimisation.pareto
+        extra = np.linspace(0, len(par) - 1, vs.points + 1)[1:].round().astype(int)
+        for i in extra[: vs.points - 1]:
+            pts.append({f: float(par.iloc[i][f]) for f in out.rsm_factors})
+    design_table = None
+    if vs.data is None:
+        if vs.params is None and not pts:
+            raise UserError("verification: no point to verify (no optimisation stage and no verification.params)")
+        design_table = stage_design(study, "verification", points=pts or None)
+    df = ctx.stage_runs("verification", design_table, replicates=vs.replicates)
+    resp = list(vs.responses) or list(study.responses)
+    lab = {r: LabMeasurement(m.mean, m.sd, m.n) for r, m in study.measurements.items() if r in resp}
+    results = []
+    rows = df["row"].unique() if "row" in df.columns else [0]
+    for k, row in enumerate(sorted(rows)):
+        sub = df[df["row"] == row] if "row" in df.columns else df
+        values = {r: sub[r].to_numpy(dtype=float) for r in resp if r in lab}
+        predicted = None
+        if out.adaptive is not None and k == 0:
+            predicted = {r: v for r, v in out.adaptive.predicted.items() if r in values}
+        elif out.surrogates and k < len(pts):
+            predicted = _surrogate_prediction(study, out, pts[k], values)
+        test = "one-sample" if vs.test == "one_sample" else "welch"
+        results.append(compare(values, lab, alpha=vs.alpha, test=test, predicted=predicted,
+                               tolerance_pct=vs.tolerance_pct))
+    out.verification = results
+
+
+def _surrogate_prediction(study, out, point, values) -> dict:
+    """What the optimised surrogate predicts at ``point`` for the verified responses (the
+    GP with its sd)."""
+    import pandas as pd
+
+    X = pd.DataFrame([{f: point[f] for f in out.rsm_factors}])
+    kind = study.stages.surrogate.kind
+    model = out.surrogates[kind]
+    sresp = out.surrogate_responses
+    if kind == "gp":
+        mu, sd = model.predict(X, return_std=True)
+        mu, sd = np.atleast_2d(mu).reshape(1, -1), np.atleast_2d(sd).reshape(1, -1)
+        return {r: (float(mu[0, j]), float(sd[0, j])) for j, r in enumerate(sresp) if r in values}
+    mu = np.asarray(model.predict(X)).reshape(1, -1)
+    return {r: float(mu[0, j]) for j, r in enumerate(sresp) if r in values}
+
+
+def report(study, out, sec, df, tmp) -> None:
+    """The verification section: a table per verified point, the images the runs saved."""
+    if not out.verification:
+        return
+    from calibrate.report import Table
+
+    for k, v in enumerate(out.verification):
+        pt = out.verified_points[k] if k < len(out.verified_points) else {}
+        sec.tables.append(Table(f"Verification at {', '.join(f'{a} = {b:.4g}' for a, b in pt.items()) or 'the given point'}",
+                                v.table.reset_index() if v.table.index.name else v.table))
+    sec.figures += _pile_images(study)
+
+
+def _pile_images(study):
+    """The images the lab test saved in the verification runs (piles with fitted lines)."""
+    from calibrate.report import Figure
+    from calibrate.store import ResultStore
+
+    figs = []
+    try:
+        store = ResultStore(study.output, mode="r")
+    except Exception:       # a data-only verification has no store entries
+        return figs
+    try:
+        done = store.completed("verification")
+        for key in list(done)[:6]:
+            run = store.read("verification", key, arrays=True)
+            for name, png in (run.images or {}).items():
+                data = png if isinstance(png, (bytes, bytearray)) else bytes(np.asarray(png, dtype=np.uint8))
+                figs.append(Figure(f"pile_{run.row}_{run.replicate}_{name}",
+                                   f"verification row {run.row + 1} replicate {run.replicate + 1}: {name}", data))
+    finally:
+        store.close()
+    return figs
