@@ -308,7 +308,7 @@ def fmt_row(code, n, threads, d) -> str:
 
 
 # ----------------------------------------------------------------------------- main
-def main(argv=None) -> int:
+def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--n", default="5000,20000", help="particle counts, comma separated")
@@ -322,21 +322,24 @@ def main(argv=None) -> int:
     ap.add_argument("--no-liggghts", action="store_true", help="do not run LIGGGHTS")
     ap.add_argument("--no-compile-timing", action="store_true", help="skip the cold-compile subprocesses")
     ap.add_argument("--json", metavar="OUT", help="write all figures to this JSON file")
-    a = ap.parse_args(argv)
+    return ap
 
-    import numba
-    ns, ths = _ints(a.n), _ints(a.threads)
-    if not ns or not ths or a.steps < 2 or a.reps < 1:
-        ap.error("need at least one N, one thread count, steps >= 2 and reps >= 1")
-    maxth = numba.config.NUMBA_NUM_THREADS
-    if max(ths) > maxth:
-        ap.error(f"--threads {max(ths)} exceeds NUMBA_NUM_THREADS = {maxth}")
-    ours_rf, lig_rf = ROLLING[a.rolling]
-    use_lig = (not a.no_liggghts) and lr.have_liggghts()
-    lig_status = "measured here" if use_lig else ("disabled (--no-liggghts)" if a.no_liggghts
-                                                  else "not installed (apt-get install -y liggghts)")
 
-    info = machine_info()
+class _Packs:
+    """Start packs by (N, cylinder radius), generated once: (data file, CSV, positions, radii)."""
+
+    def __init__(self):
+        self.packs = {}
+
+    def __call__(self, n, rcyl=pp.CYL_RADIUS):
+        key = (n, round(rcyl * 1e6))
+        if key not in self.packs:
+            data, csv = lr.make_pack(n, "mono", rcyl=rcyl)
+            self.packs[key] = (data, csv) + pp.load_pack(csv)
+        return self.packs[key]
+
+
+def _print_header(a, info, lig_status):
     print("# bench_pour: pour-and-settle in a 50 mm cylinder (benchmarks/liggghts), "
           f"rolling={a.rolling}, dt=1e-5 s, {a.steps} steps, reps={a.reps}", flush=True)
     print(f"# machine: {info['nproc']} cores, {info['cpu']}, host {info['host']}, load average "
@@ -345,55 +348,33 @@ def main(argv=None) -> int:
           f"{info.get('numba_num_threads')}); LIGGGHTS: {info.get('liggghts', 'not installed')} -> {lig_status}",
           flush=True)
 
-    packs = {}
 
-    def pack(n, rcyl=pp.CYL_RADIUS):
-        key = (n, round(rcyl * 1e6))
-        if key not in packs:
-            data, csv = lr.make_pack(n, "mono", rcyl=rcyl)
-            packs[key] = (data, csv) + pp.load_pack(csv)
-        return packs[key]
-
-    first_n = ns[0]
-    _, csv0, P0, R0 = pack(first_n)
-
-    # cold compile cost, in fresh processes (before anything compiles here)
-    comp = None
-    if not a.no_compile_timing:
-        comp = compile_timing(csv0, ours_rf)
-        for key, label in (("cold", "empty caches (compiles)"), ("cached", "cache load, new process")):
-            d = comp.get(key, {})
-            if "error" in d:
-                print(f"# first call, {label}: FAILED {d['error'][-200:]}")
-            else:
-                print(f"# first run_steps(1), {label}: {d['first_call_s']:.2f} s "
-                      f"(import {d['import_s']:.2f} s, process {d['process_s']:.2f} s)")
-
-    # warm-up in this process, outside every timed region
-    first_call = warm_up(P0, R0, ours_rf, ths[0])
-    for t in ths[1:]:
-        warm_up(P0, R0, ours_rf, t)
-    try:
-        layer = numba.threading_layer()
-    except ValueError:
-        layer = "?"
-    print(f"# first call in this process (compile or cache load): {first_call:.2f} s; "
-          f"numba threading layer: {layer}", flush=True)
-
-    results = {}
-    if info["loadavg"] and info["loadavg"][0] > 0.5:
-        print(f"# WARNING: load average {info['loadavg'][0]:.2f} at start: other processes are "
-              "running; timings (above all multi-threaded ones) are not reliable", flush=True)
-
-    def progress(d):
-        if d.get("warning"):
-            print(f"  !! {d['code']} N={d['n']} threads={d['threads']}: {d['warning']}", flush=True)
+def _compile_cost(csv0, ours_rf):
+    """The cold-compile cost, in fresh processes (before anything compiles here), printed."""
+    comp = compile_timing(csv0, ours_rf)
+    for key, label in (("cold", "empty caches (compiles)"), ("cached", "cache load, new process")):
+        d = comp.get(key, {})
         if "error" in d:
-            print(f"  .. {d['code']} N={d['n']} threads={d['threads']}: FAILED", flush=True)
+            print(f"# first call, {label}: FAILED {d['error'][-200:]}")
         else:
-            print(f"  .. {d['code']} N={d['n']} threads={d['threads']} steps={d['steps']}: "
-                  f"{d['loop_s']:.2f} s, {d['throughput']:.3e} sphere-steps/s", flush=True)
+            print(f"# first run_steps(1), {label}: {d['first_call_s']:.2f} s "
+                  f"(import {d['import_s']:.2f} s, process {d['process_s']:.2f} s)")
+    return comp
 
+
+def _progress(d):
+    if d.get("warning"):
+        print(f"  !! {d['code']} N={d['n']} threads={d['threads']}: {d['warning']}", flush=True)
+    if "error" in d:
+        print(f"  .. {d['code']} N={d['n']} threads={d['threads']}: FAILED", flush=True)
+    else:
+        print(f"  .. {d['code']} N={d['n']} threads={d['threads']} steps={d['steps']}: "
+              f"{d['loop_s']:.2f} s, {d['throughput']:.3e} sphere-steps/s", flush=True)
+
+
+def _measure(a, ns, ths, pack, ours_rf, lig_rf, use_lig):
+    """(N, threads) -> (ours, LIGGGHTS) medians, each rep alternating the codes."""
+    results = {}
     for n in ns:
         data, csv, P, R = pack(n)
         for t in ths:
@@ -404,38 +385,47 @@ def main(argv=None) -> int:
                     if code == "ours":
                         d = run_ours(P, R, a.steps, t, ours_rf)
                         ours_runs.append(d)
-                        progress(d)
+                        _progress(d)
                     elif use_lig:
                         d = run_lig(data, a.steps, t, lig_rf, n, rep)
                         lig_runs.append(d)
-                        progress(d)
+                        _progress(d)
             o = aggregate(ours_runs)
             g = aggregate(lig_runs) if use_lig else dict(code="LIGGGHTS", n=n, threads=t, not_installed=True)
             results[(n, t)] = (o, g)
+    return results
 
+
+def _measure_big(a, ths, pack, ours_rf, r_big, results):
+    """threads -> (N = --big run, its N = REF_N reference of the same steps)."""
     big = {}
-    r_big = big_radius(a.big) if a.big > 0 else None
-    if a.big > 0:
-        _, _, PB, RB = pack(a.big, r_big)
-        for t in ths:
-            d = run_ours(PB, RB, a.big_steps, t, ours_rf, cyl_radius=r_big)
-            progress(d)
-            if a.big_steps == a.steps and (REF_N, t) in results:
-                ref = results[(REF_N, t)][0]
-            else:
-                _, _, P5, R5 = pack(REF_N)
-                ref = run_ours(P5, R5, a.big_steps, t, ours_rf)
-                progress(ref)
-            big[t] = (d, ref)
+    _, _, PB, RB = pack(a.big, r_big)
+    for t in ths:
+        d = run_ours(PB, RB, a.big_steps, t, ours_rf, cyl_radius=r_big)
+        _progress(d)
+        if a.big_steps == a.steps and (REF_N, t) in results:
+            ref = results[(REF_N, t)][0]
+        else:
+            _, _, P5, R5 = pack(REF_N)
+            ref = run_ours(P5, R5, a.big_steps, t, ours_rf)
+            _progress(ref)
+        big[t] = (d, ref)
+    return big
 
-    # ------------------------------------------------------------------ report
+
+def _published(a, n, t):
+    """The README's LIGGGHTS figure of (N, threads), where this run's settings match it."""
+    return PUBLISHED.get((n, t)) if (a.steps == PUBLISHED_STEPS and a.rolling == "cdt") else None
+
+
+def _print_table(a, results, big, use_lig):
     print()
     print(f"{'code':<9} {'N':>7} {'thr':>3} {'loop s':>9} {'sph-steps/s':>12} {'settled/s':>12}"
           f" {'CN':>6} {'bed mm':>8} {'rebuilds':>8}")
     for (n, t), (o, g) in results.items():
         print(fmt_row("ours", n, t, o))
         print(fmt_row("LIGGGHTS", n, t, g))
-        pub = PUBLISHED.get((n, t)) if (a.steps == PUBLISHED_STEPS and a.rolling == "cdt") else None
+        pub = _published(a, n, t)
         if not use_lig and pub:
             sh = f"{pub[1]:>12.3e}" if pub[1] else f"{'-':>12}"
             print(f"{'(README)':<9} {n:>7d} {t:>3d} {n * a.steps / pub[0]:>9.2f} {pub[0]:>12.3e} {sh}"
@@ -453,7 +443,9 @@ def main(argv=None) -> int:
             print(f"(LIGGGHTS N={n} threads={t}: settled half measured over steps {g['settled_s0']}-"
                   f"{g['settled_s1']}, the thermo rows of in.pour being every 2000 steps)")
 
-    # end states
+
+def _print_end_states(results) -> dict:
+    """Both codes' end states compared; (N, threads) -> within the tolerance."""
     print()
     print(f"end state (tolerance {TOL_END:.0%}):")
     end_ok = {}
@@ -470,28 +462,31 @@ def main(argv=None) -> int:
         print(f"  N={n} threads={t}: CN ours {o['cn']:.3f} LIGGGHTS {g['cn']:.3f} ({dcn:+.1%}); "
               f"bed height ours {1e3 * o['bed_height']:.2f} mm LIGGGHTS {1e3 * g['bed_height']:.2f} mm "
               f"({dbh:+.1%}) -> {'OK' if ok else f'MISMATCH (>{TOL_END:.0%})'}")
+    return end_ok
 
-    # linear cost
-    if big:
-        print()
-        print(f"linear cost (N={a.big} in a {1e3 * r_big:.1f} mm cylinder = 1.2 mm + 23.8 mm * sqrt({a.big}/{REF_N}), "
-              f"against N={REF_N} in 25 mm, {a.big_steps} steps each, tolerance "
-              f"{TOL_LINEAR:.0%} in cost per sphere-step):")
-        for t, (d, ref) in big.items():
-            c = ref["throughput"] / d["throughput"]  # cost ratio big / 5000
-            ok = c <= 1 + TOL_LINEAR
-            line = (f"  threads={t}: N={a.big} {d['throughput']:.3e} sphere-steps/s, N={REF_N} "
-                    f"{ref['throughput']:.3e}; cost per sphere-step x{c:.2f} -> "
-                    f"{'OK (linear)' if ok else f'NOT LINEAR (>{TOL_LINEAR:.0%})'}")
-            main5 = results.get((REF_N, t), (None,))[0]
-            if main5 is not None and main5 is not ref:
-                line += f"; against the {a.steps}-step N={REF_N} figure x{main5['throughput'] / d['throughput']:.2f}"
-            print(line)
-            print(f"    same regime? N={a.big} (R {1e3 * r_big:.1f} mm): CN {d['cn']:.3f}, bed "
-                  f"{1e3 * d['bed_height']:.2f} mm; N={REF_N} (R 25.0 mm): CN {ref['cn']:.3f}, bed "
-                  f"{1e3 * ref['bed_height']:.2f} mm (CN {_rel(d['cn'], ref['cn']):+.1%}, bed "
-                  f"{_rel(d['bed_height'], ref['bed_height']):+.1%})")
 
+def _print_linear_cost(a, big, r_big, results):
+    print()
+    print(f"linear cost (N={a.big} in a {1e3 * r_big:.1f} mm cylinder = 1.2 mm + 23.8 mm * sqrt({a.big}/{REF_N}), "
+          f"against N={REF_N} in 25 mm, {a.big_steps} steps each, tolerance "
+          f"{TOL_LINEAR:.0%} in cost per sphere-step):")
+    for t, (d, ref) in big.items():
+        c = ref["throughput"] / d["throughput"]  # cost ratio big / 5000
+        ok = c <= 1 + TOL_LINEAR
+        line = (f"  threads={t}: N={a.big} {d['throughput']:.3e} sphere-steps/s, N={REF_N} "
+                f"{ref['throughput']:.3e}; cost per sphere-step x{c:.2f} -> "
+                f"{'OK (linear)' if ok else f'NOT LINEAR (>{TOL_LINEAR:.0%})'}")
+        main5 = results.get((REF_N, t), (None,))[0]
+        if main5 is not None and main5 is not ref:
+            line += f"; against the {a.steps}-step N={REF_N} figure x{main5['throughput'] / d['throughput']:.2f}"
+        print(line)
+        print(f"    same regime? N={a.big} (R {1e3 * r_big:.1f} mm): CN {d['cn']:.3f}, bed "
+              f"{1e3 * d['bed_height']:.2f} mm; N={REF_N} (R 25.0 mm): CN {ref['cn']:.3f}, bed "
+              f"{1e3 * ref['bed_height']:.2f} mm (CN {_rel(d['cn'], ref['cn']):+.1%}, bed "
+              f"{_rel(d['bed_height'], ref['bed_height']):+.1%})")
+
+
+def _print_load_and_warnings(results, big):
     warned = [d for o, _ in results.values() for d in [o] if d.get("warning")] + \
         [d for pair in big.values() for d in pair if d.get("warning")]
     try:
@@ -505,7 +500,9 @@ def main(argv=None) -> int:
     for d in warned:
         print(f"# WARNING: ours N={d['n']} threads={d['threads']}: {d['warning']}; rerun")
 
-    # ratios
+
+def _print_ratios(a, results, use_lig) -> dict:
+    """Our throughput over LIGGGHTS' (measured, else the README's); (N, threads) -> (R, kind)."""
     print()
     ratios = {}
     for (n, t), (o, g) in results.items():
@@ -516,7 +513,7 @@ def main(argv=None) -> int:
             print(f"ratio N={n} threads={t} R={R:.2f} (ours {o['throughput']:.3e} / LIGGGHTS "
                   f"{g['throughput']:.3e}; settled half R={Rs:.2f})")
         else:
-            pub = PUBLISHED.get((n, t)) if (a.steps == PUBLISHED_STEPS and a.rolling == "cdt") else None
+            pub = _published(a, n, t)
             if pub and "error" not in o:
                 R = o["throughput"] / pub[0]
                 ratios[(n, t)] = (R, "published")
@@ -526,24 +523,28 @@ def main(argv=None) -> int:
             else:
                 print(f"ratio N={n} threads={t} R=n/a (LIGGGHTS {'failed' if use_lig else 'not measured'}"
                       f", no published figure for this case)")
+    return ratios
 
-    if a.json:
-        def clean(d):
-            if d is None:
-                return None
-            return {k: v for k, v in d.items() if isinstance(v, (int, float, str, list, bool)) or v is None}
-        out = dict(args=vars(a), machine=info, threading_layer=layer, first_call_s=first_call,
-                   compile=comp, liggghts=lig_status,
-                   cases=[dict(n=n, threads=t, ours=clean(o), liggghts=clean(g),
-                               end_state_ok=end_ok.get((n, t)),
-                               ratio=ratios.get((n, t), (None, None))[0],
-                               ratio_kind=ratios.get((n, t), (None, None))[1])
-                          for (n, t), (o, g) in results.items()],
-                   big=[dict(threads=t, big=clean(d), ref=clean(ref)) for t, (d, ref) in big.items()])
-        Path(a.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(a.json).write_text(json.dumps(out, indent=1, default=float))
 
-    # the last line: N = 20,000 on 1 core (else the largest N on the fewest threads, labelled)
+def _write_json(path, a, info, layer, first_call, comp, lig_status, results, big, end_ok, ratios):
+    def clean(d):
+        if d is None:
+            return None
+        return {k: v for k, v in d.items() if isinstance(v, (int, float, str, list, bool)) or v is None}
+    out = dict(args=vars(a), machine=info, threading_layer=layer, first_call_s=first_call,
+               compile=comp, liggghts=lig_status,
+               cases=[dict(n=n, threads=t, ours=clean(o), liggghts=clean(g),
+                           end_state_ok=end_ok.get((n, t)),
+                           ratio=ratios.get((n, t), (None, None))[0],
+                           ratio_kind=ratios.get((n, t), (None, None))[1])
+                      for (n, t), (o, g) in results.items()],
+               big=[dict(threads=t, big=clean(d), ref=clean(ref)) for t, (d, ref) in big.items()])
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    Path(path).write_text(json.dumps(out, indent=1, default=float))
+
+
+def _print_last_ratio(ratios):
+    """The last line: N = 20,000 on 1 core (else the largest N on the fewest threads, labelled)."""
     key = (20000, 1)
     label = ""
     if key not in ratios:
@@ -559,8 +560,58 @@ def main(argv=None) -> int:
         print(f"ratio {R:.2f}" + (f" ({label})" if label else ""))
     else:
         print("ratio nan (no LIGGGHTS figure, measured or published, for the cases run)")
-    return 0
 
+
+def main(argv=None) -> int:
+    ap = _parser()
+    a = ap.parse_args(argv)
+
+    import numba
+    ns, ths = _ints(a.n), _ints(a.threads)
+    if not ns or not ths or a.steps < 2 or a.reps < 1:
+        ap.error("need at least one N, one thread count, steps >= 2 and reps >= 1")
+    maxth = numba.config.NUMBA_NUM_THREADS
+    if max(ths) > maxth:
+        ap.error(f"--threads {max(ths)} exceeds NUMBA_NUM_THREADS = {maxth}")
+    ours_rf, lig_rf = ROLLING[a.rolling]
+    use_lig = (not a.no_liggghts) and lr.have_liggghts()
+    lig_status = "measured here" if use_lig else ("disabled (--no-liggghts)" if a.no_liggghts
+                                                  else "not installed (apt-get install -y liggghts)")
+    info = machine_info()
+    _print_header(a, info, lig_status)
+
+    pack = _Packs()
+    _, csv0, P0, R0 = pack(ns[0])
+    comp = None if a.no_compile_timing else _compile_cost(csv0, ours_rf)
+
+    # warm-up in this process, outside every timed region
+    first_call = warm_up(P0, R0, ours_rf, ths[0])
+    for t in ths[1:]:
+        warm_up(P0, R0, ours_rf, t)
+    try:
+        layer = numba.threading_layer()
+    except ValueError:
+        layer = "?"
+    print(f"# first call in this process (compile or cache load): {first_call:.2f} s; "
+          f"numba threading layer: {layer}", flush=True)
+    if info["loadavg"] and info["loadavg"][0] > 0.5:
+        print(f"# WARNING: load average {info['loadavg'][0]:.2f} at start: other processes are "
+              "running; timings (above all multi-threaded ones) are not reliable", flush=True)
+
+    results = _measure(a, ns, ths, pack, ours_rf, lig_rf, use_lig)
+    r_big = big_radius(a.big) if a.big > 0 else None
+    big = _measure_big(a, ths, pack, ours_rf, r_big, results) if a.big > 0 else {}
+
+    _print_table(a, results, big, use_lig)
+    end_ok = _print_end_states(results)
+    if big:
+        _print_linear_cost(a, big, r_big, results)
+    _print_load_and_warnings(results, big)
+    ratios = _print_ratios(a, results, use_lig)
+    if a.json:
+        _write_json(a.json, a, info, layer, first_call, comp, lig_status, results, big, end_ok, ratios)
+    _print_last_ratio(ratios)
+    return 0
 
 if __name__ == "__main__":
     sys.exit(main())
