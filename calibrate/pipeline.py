@@ -228,28 +228,14 @@ def write_study_report(study, out: StudyOutcome):
                             tables=[Table("Parameters", par), Table("Lab measurements", meas)]))
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        for stage in ("screening", "steepest_ascent", "response_surface_first", "extend_path",
-                      "response_surface", "verification"):
-            df = out.tables.get(stage)
-            if df is None:
-                continue
-            cols = [c for c in df.columns if c in ("row", "replicate", "run_id")] + \
-                   [p.name for p in study.parameters if p.name in df.columns] + \
-                   [r for r in study.responses if r in df.columns]
-            titles = {"response_surface_first": "Response surface before the extension",
-                      "extend_path": "Extension path (toward the targets)"}
-            if stage == "response_surface" and "response_surface_first" in out.tables:
-                titles["response_surface"] = "Response surface (after the extension)"
-            sec = Section(titles.get(stage, stage.replace("_", " ").capitalize()),
-                          tables=[Table(f"{stage} runs (successful)", df[cols])])
-            fails = out.failures.get(stage) or []
-            if fails:
-                sec.tables.append(Table("Failed runs (left out of every fit)",
-                                        pd.DataFrame(fails, columns=["run", "reason"])))
-            module = STAGES.get(stage)
-            if module is not None and hasattr(module, "report"):
-                module.report(study, out, sec, df, tmp)
-            sections.append(sec)
+        for name, module in STAGES.items():
+            for table in getattr(module, "REPORT_TABLES", ()):
+                sec = _runs_section(study, out, module, table)
+                if sec is None:
+                    continue
+                if table == name and hasattr(module, "report"):
+                    module.report(study, out, sec, out.tables[table], tmp)
+                sections.append(sec)
         for module in STAGES.values():
             if hasattr(module, "report_section"):
                 sec = module.report_section(study, out, tmp)
@@ -259,6 +245,24 @@ def write_study_report(study, out: StudyOutcome):
     sections.append(Section("Time per stage", tables=[Table("Wall time", t)]))
     save_sections(study.output, f"Calibration report: {study.name}", sections)
     return build_report(study.output)
+
+
+def _runs_section(study, out, module, table) -> Section | None:
+    """The section of the successful (and failed) runs in ``out.tables[table]``; None if none ran."""
+    df = out.tables.get(table)
+    if df is None:
+        return None
+    cols = [c for c in df.columns if c in ("row", "replicate", "run_id")] + \
+           [p.name for p in study.parameters if p.name in df.columns] + \
+           [r for r in study.responses if r in df.columns]
+    title = module.table_title(table, out) if hasattr(module, "table_title") else \
+        table.replace("_", " ").capitalize()
+    sec = Section(title, tables=[Table(f"{table} runs (successful)", df[cols])])
+    fails = out.failures.get(table) or []
+    if fails:
+        sec.tables.append(Table("Failed runs (left out of every fit)",
+                                pd.DataFrame(fails, columns=["run", "reason"])))
+    return sec
 
 
 def _verdict_section(study, out) -> Section:

@@ -12,12 +12,15 @@ A stage module holds everything about its stage:
   the design table (:func:`calibrate.study.stage_design` adds the columns every design has);
 - ``run(ctx, st)``: its execution (``ctx``: a :class:`~calibrate.stages.running.StageContext`),
   keeping what it passes on in the study's outcome;
-- ``describe(study, st)`` and ``planned_runs(study, st)`` (the number of runs, or a text
-  saying why it is not known yet) for ``calibrate check``;
-- ``report(study, out, sec, df, tmp)``: what it adds to the report section of its runs, or
-  ``report_section(study, out, tmp)``: a report section of its own.
+- ``describe(study, st)``, its line in ``calibrate check``, and for a stage that runs lab tests
+  ``planned_runs(study, st)``: the number of its runs, or a text saying why it is not known
+  before the study runs;
+- ``REPORT_TABLES``: the tables of runs it shows in the report, a section each (titled by
+  ``table_title(table, out)`` where it has one); ``report(study, out, sec, df, tmp)``: what it
+  adds to the section of its own runs; ``report_section(study, out, tmp)``: a report section of
+  its own.
 
-A new stage is a new module and one line of :data:`STAGES`.
+A new stage is a new module, its line in :data:`STAGES` and its place in :data:`READ_ORDER`.
 """
 from __future__ import annotations
 

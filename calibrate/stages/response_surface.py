@@ -13,6 +13,9 @@ from calibrate.stages.reading import DataSource, to_float
 KEYS = {"skip": "", "design": "", "factors": "", "alpha": "", "center": "", "ranges": "",
         "replicates": "", "data": ""}
 RUNS_LAB_TESTS = True
+# its runs, a report section each: the surface before an extension (optimisation.on_unreachable:
+# extend) and the extension's path come before the surface the optimum comes from
+REPORT_TABLES = ("response_surface_first", "extend_path", "response_surface")
 
 
 @dataclass(frozen=True)
@@ -151,6 +154,17 @@ def run(ctx, rs) -> None:
             raise UserError("response_surface: " + "; ".join(bad))
     ctx.stage_runs("response_surface", design_table)
     out.rsm_factors = fs
+
+
+def table_title(table, out) -> str:
+    """The title of the report section of the runs in ``out.tables[table]``."""
+    if table == "response_surface_first":
+        return "Response surface before the extension"
+    if table == "extend_path":
+        return "Extension path (toward the targets)"
+    if "response_surface_first" in out.tables:
+        return "Response surface (after the extension)"
+    return "Response surface"
 
 
 def report(study, out, sec, df, tmp) -> None:

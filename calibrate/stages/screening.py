@@ -14,6 +14,7 @@ KEYS = {"skip": "", "runs": "", "factors": "", "dummies": "", "alpha": "", "repl
         "data": ""}
 PB_SIZES = (12, 20, 24)
 RUNS_LAB_TESTS = True
+REPORT_TABLES = ("screening",)         # its runs, a report section each
 
 
 @dataclass(frozen=True)

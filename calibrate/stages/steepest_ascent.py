@@ -13,6 +13,7 @@ from calibrate.stages.reading import DataSource
 KEYS = {"skip": "", "factors": "", "steps": "", "direction": "", "start": "", "key_step": "",
         "response": "", "sense": "", "replicates": "", "data": ""}
 RUNS_LAB_TESTS = True
+REPORT_TABLES = ("steepest_ascent",)         # its runs, a report section each
 
 
 @dataclass(frozen=True)

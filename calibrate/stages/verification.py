@@ -12,6 +12,7 @@ from calibrate.stages.reading import DataSource
 KEYS = {"skip": "", "replicates": "", "alpha": "", "test": "", "points": "", "params": "",
         "responses": "", "data": "", "tolerance_pct": ""}
 RUNS_LAB_TESTS = True
+REPORT_TABLES = ("verification",)         # its runs, a report section each
 
 
 @dataclass(frozen=True)
