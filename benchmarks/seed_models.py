@@ -128,14 +128,17 @@ def cases(args):
 
 def table(path):
     """Mean, sd and count of the stacking angle per case (seeds pooled; a case run by two
-    experiments, e.g. the 5-sphere seed at the optimum, is one case)."""
+    experiments, e.g. the 5-sphere seed at the optimum, is one case), then each seed model
+    against the source's DEM at its Box-Behnken and steepest-ascent points."""
     import statistics
 
-    groups = {}
+    groups, sources = {}, {}
     for r in _done(path).values():
-        k = (r["law"], r["n_spheres"], r["volume"], r["A"], r["B"], r["C"], r["source_angle"])
+        k = (r["law"], r["n_spheres"], r["volume"], r["A"], r["B"], r["C"])
         groups.setdefault(k, []).append((float(r["stacking_angle"]), float(r["wall_s"]),
                                          int(r["n_seeds"])))
+        if r["source_angle"]:
+            sources.setdefault(k, set()).add(r["source_angle"])
     print("| rolling law | spheres | volume | A | B | C | stacking angle (deg) | sd | runs | "
           "source's DEM | seeds | s a run |")
     print("|---|---|---|---|---|---|---|---|---|---|---|---|")
@@ -145,17 +148,18 @@ def table(path):
         sd = f"{statistics.stdev(v):.2f}" if len(v) > 1 else "-"
         t = statistics.median(w for _, w, _ in groups[k])
         n = statistics.mean(c for _, _, c in groups[k])
-        print(f"| {' | '.join(k[:6])} | {statistics.mean(v):.2f} | {sd} | {len(v)} | "
-              f"{k[6] or '-'} | {n:.0f} | {t:.0f} |")
-    # against the source's DEM at its Box-Behnken and steepest-ascent points, per seed model
-    sets = {"Box-Behnken": {(a, b) for a, b, _ in bbd_points()},
-            "steepest-ascent": {(a, b) for a, b, _ in ASCENT}}
+        src = ", ".join(sorted(sources.get(k, ()), key=float)) or "-"
+        print(f"| {' | '.join(k)} | {statistics.mean(v):.2f} | {sd} | {len(v)} | "
+              f"{src} | {n:.0f} | {t:.0f} |")
+    sets = {"Box-Behnken": {(a, b): s for a, b, s in bbd_points()},
+            "steepest-ascent": {(a, b): s for a, b, s in ASCENT}}
     for name, points in sets.items():
         per = {}
         for k, vals in groups.items():
-            if (float(k[3]), float(k[4])) in points and k[6] and float(k[5]) == C_DEFAULT:
+            ab = (float(k[3]), float(k[4]))
+            if ab in points and float(k[5]) == C_DEFAULT:
                 m = sum(x for x, _, _ in vals) / len(vals)
-                per.setdefault(k[:3], []).append(m - float(k[6]))
+                per.setdefault(k[:3], []).append(m - points[ab])
         for k, d in sorted(per.items()):
             if len(d) < 2:
                 continue
