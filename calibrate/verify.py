@@ -27,6 +27,7 @@ replicates' coefficient of variation: a pass the TOST cannot confirm is marked a
 from __future__ import annotations
 
 import math
+from collections import namedtuple
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -119,6 +120,20 @@ class VerificationResult:
         return out
 
 
+
+_TTest = namedtuple("_TTest", "statistic pvalue")
+
+
+def _one_sample(x: np.ndarray, mean: float):
+    """scipy's one-sample t-test; replicates that are all equal (a deterministic model, e.g.
+    a lattice seed) have no spread to test with: t is +/-inf (p 0) when they differ from
+    ``mean`` and NaN when they equal it, said here instead of scipy's precision warning."""
+    if np.ptp(x) == 0.0:
+        d = float(x[0]) - float(mean)
+        t = math.copysign(math.inf, d) if d else float("nan")
+        return _TTest(t, 0.0 if d else float("nan"))
+    return stats.ttest_1samp(x, mean)
+
 def _clean(v):
     if isinstance(v, (bool, np.bool_)):
         return bool(v)
@@ -207,7 +222,7 @@ def compare(values_by_response: dict, lab_measurements: dict, alpha: float = 0.0
             dof = (va + vb) ** 2 / den if den > 0 else float("nan")
             se = math.sqrt(va + vb)
         else:
-            r = stats.ttest_1samp(x, lab.mean)
+            r = _one_sample(x, lab.mean)
             dof = len(x) - 1
             se = sd / math.sqrt(len(x))
         t, p = float(r.statistic), float(r.pvalue)
@@ -228,7 +243,7 @@ def compare(values_by_response: dict, lab_measurements: dict, alpha: float = 0.0
         if predicted is not None and name in predicted:
             pv = predicted[name]
             pm, psd = (float(pv), np.nan) if np.ndim(pv) == 0 else (float(pv[0]), float(pv[1]))
-            rp = stats.ttest_1samp(x, pm)
+            rp = _one_sample(x, pm)
             row.update({"predicted": pm, "predicted_sd": psd, "pred_diff": mean - pm,
                         "pred_rel_error_pct": abs(mean - pm) / abs(pm) * 100.0 if pm else np.nan,
                         "pred_t": float(rp.statistic), "pred_p": float(rp.pvalue),

@@ -48,6 +48,18 @@ class OptimisationStage:
 Stage = OptimisationStage
 
 
+
+def response_units(study) -> dict[str, str]:
+    """Response -> unit, from the measurements' units and the lab test's ``response_units``
+    (the minimax compromise compares minimised responses as they are when they share one)."""
+    units = {}
+    if study.labtest is not None and study.labtest.name:
+        from calibrate.labtests import labtest_class
+
+        units.update(getattr(labtest_class(study.labtest.name), "response_units", None) or {})
+    units.update({r: m.unit for r, m in study.measurements.items() if m.unit})
+    return units
+
 def parse(ctx, raw) -> OptimisationStage | None:
     """``stages.optimisation`` (None when skipped)."""
     from calibrate.study import derive_seed
@@ -180,7 +192,8 @@ def run(ctx, op) -> None:
     box = {f: b for f, b in box.items() if f not in fixed}
     out.optimisation = optimize(out.surrogates[kind], fs, resp, objs, box, fixed=fixed,
                                 pop=op.population, gen=op.generations, seed=op.seed,
-                                choose=op.compromise, weights=op.weights)
+                                choose=op.compromise, weights=op.weights,
+                                units=response_units(study))
     ch = out.optimisation.chosen
     out.verified_points = [{f: float(ch[f]) for f in fs}]
     so = out.optimisation.surrogate
@@ -298,7 +311,8 @@ def _extend(ctx, reach, objs, fs, resp, fixed, op, kind):
                ranges[f][1] + (alpha - 1) * (ranges[f][1] - ranges[f][0]) / 2) for f in free}
     out.optimisation = optimize(out.surrogates[kind], free, resp, objs, box,
                                 pop=op.population, gen=op.generations, seed=op.seed,
-                                choose=op.compromise, weights=op.weights)
+                                choose=op.compromise, weights=op.weights,
+                                units=response_units(study))
     ch = out.optimisation.chosen
     out.verified_points = [{f: float(ch[f]) for f in free}]
     out.notes.append("extension: the targets were out of reach of the first response surface; "
@@ -325,7 +339,7 @@ def report_section(study, out, tmp):
     r = out.optimisation
     sec = Section("Optimisation (NSGA-II)", paragraphs=[
         f"Population {r.pop}, generations {r.gen}, seed {r.seed}, {r.n_eval} evaluations "
-        f"in {r.seconds:.1f} s; compromise rule {r.rule}; surrogate {study.stages.surrogate.kind}."] + list(r.warnings))
+        f"in {r.seconds:.1f} s; compromise {r.compromise_text()}; surrogate {study.stages.surrogate.kind}."] + list(r.warnings))
     ch = r.chosen
     sec.tables.append(Table("Chosen compromise", pd.DataFrame([ch]).reset_index(drop=True)))
     sec.tables.append(Table("Pareto set (every 10th point)", r.pareto.iloc[::10].reset_index(drop=True)))

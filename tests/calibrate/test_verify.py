@@ -109,6 +109,26 @@ def test_tolerance_decides_and_is_checked():
         compare({"a": x}, {"a": lab}, tolerance_pct=0.0)
 
 
+def test_identical_replicates_of_a_deterministic_model():
+    """A lattice seed re-runs to the same force: Welch's test then rests on the lab's spread
+    alone, t = d / (s_lab / sqrt(n_lab)) with n_lab - 1 degrees of freedom; the one-sample
+    tests have no spread (p 0 when the value differs, NaN when it is the mean), without
+    scipy's precision warning."""
+    import warnings
+
+    x = np.full(2, 71.22)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        r = compare({"f": x}, {"f": LabMeasurement(71.1, 3.0, 20)},
+                    predicted={"f": 71.1}).table.loc["f"]
+        o = compare({"f": x}, {"f": 71.22}, test="one-sample").table.loc["f"]
+    t = 0.12 / (3.0 / 20 ** 0.5)
+    assert r["sd"] == 0 and r["t"] == pytest.approx(t) and r["df"] == pytest.approx(19)
+    assert r["p"] == pytest.approx(2 * stats.t.sf(t, 19)) and r["passed"]
+    assert r["pred_p"] == 0.0 and not r["pred_passed"]
+    assert np.isnan(o["p"]) and not o["passed"]  # no spread anywhere: nothing to test
+
+
 def test_compare_bad_input():
     with pytest.raises(UserError, match="needs the lab SD and N"):
         compare({"a": SIM}, {"a": 25.0}, test="welch")
