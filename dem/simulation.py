@@ -500,8 +500,9 @@ class Simulation:
         sphere sphere_order[i] was, clump b the clump clump_order[b] was.  Indices held from
         before the call (``add_spheres``' and ``add_clumps``' return values) are stale after
         it.  Why: the contact loop reads the neighbours of each sphere; in insertion order
-        they lie anywhere in memory, and a mixed flow loses the order a fill had (measured on
-        Study B's seed box mid-flow: 3.64 -> 3.07 ms a step after a sort).
+        they lie anywhere in memory, and a mixed flow loses the order a fill had, so a step
+        of a mixed flow is faster after a sort (``sort_interval`` of the lab tests;
+        tests/dem/test_sort.py checks that the state is unchanged).
         """
         n, nb = self.n_particles, self.n_clumps
         if n < 2:

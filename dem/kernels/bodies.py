@@ -58,8 +58,8 @@ def _cos_sin(x):
     """(cos x, sin x).  Per step a body turns by a small angle (|x| ~ 1e-3 rad), where a
     short Taylor series is exact to rounding: to x^5 / x^6 for |x| <= 0.005 and to x^9 /
     x^10 for |x| <= 0.1 (the first term left out is below 4e-18 relative).  With five axis
-    rotations per body and step, libm's cos and sin were a quarter of the rotation's cost
-    (measured: 84 -> 65 ns per body)."""
+    rotations per body and step, libm's cos and sin are a large part of the rotation's cost,
+    and the series has no calls."""
     ax = abs(x)
     x2 = x * x
     if ax <= 0.005:
@@ -291,10 +291,11 @@ def _integrate(nkick, moved, dt, px, py, pz, vx_, vy_, vz_, lx, ly, lz, qw_, qx_
     angular velocity.  The state it changes comes as one array a component (the rows of S,
     see :func:`body_update`): LLVM turns this loop into 4-wide vector code only when it can
     tell that no two written rows overlap, which it cannot for rows of one 2-D array, and
-    Numba marks the separate array arguments of a parallel loop as not aliased (measured
-    for 5,272 bodies, Study B's seed count: 151 -> 44 ns a body on one core).  No branches on
-    data for the same reason.  A body that turns by more than 0.2 rad in a sub-rotation keeps its orientation
-    and position here and gets flag 1: :func:`_integrate_exact` moves it."""
+    Numba marks the separate array arguments of a parallel loop as not aliased.  No branches
+    on data for the same reason (a branch keeps LLVM from vectorising the loop).  A body that
+    turns by more than 0.2 rad in a sub-rotation keeps its orientation and position here and
+    gets flag 1: :func:`_integrate_exact` moves it (tests/dem/test_clumps.py checks both
+    paths)."""
     h = 0.5 * dt
     k2 = 1.0 if nkick == 2 else 0.0
     tau = dt if moved else 0.0

@@ -84,9 +84,9 @@ out sideways and carries nothing).  Why 85 and not 71 N, what we know moves it:
 * the fill: our 459 fcc elements in the ellipsoid (model 9.45 x 5.15 x 4.70 mm) against
   the source's 440 in a scanned contour whose thickness we do not know; the force is
   resolution dependent at fixed R_B (elements of 0.7 mm: 54 N);
-* the rolling law (SPEC's type A chatters, see below: 70.7 N with it, for the wrong
-  reason) and the contact law beside the bonds (ours: Hertz-Mindlin acts in parallel, as
-  the package documents for its bonding model).
+* the rolling law (type C here, where SPEC names type A: below) and the contact law beside
+  the bonds (ours: Hertz-Mindlin acts in parallel, as the package documents for its bonding
+  model).
 
 Parameters (``run(params)``, SI): the bond_* names of :data:`dem.labtests.base.PARAMETERS`,
 the seed-seed and seed-wall restitution, friction and rolling friction, the seed's shear
@@ -95,12 +95,17 @@ density.  Defaults: :data:`DEFAULTS` (Study A's optimum, F and G at the middle o
 ranges, contact parameters of SPEC).
 
 Rolling friction: the default rolling law here is ``"epsd"`` (type C), not SPEC's constant
-torque (type A).  In a compressed close packing the constant torque mu_r F_n R flips with
-the sign of a tiny spin every step (it has no elastic part): with the forces of a crushed
-seed the elements then rattle at about mu_r F_n R dt / I, the kinetic energy grew 1000-fold
-over the quasi-static level and the force at 2 mm fell from 84.8 to 70.7 N.  With "epsd"
-and with no rolling friction the force is the same (85.0 and 84.8 N): rolling resistance
-hardly matters here, the chatter does.  (A report for the contact-law owner.)
+torque (type A).  A crushed seed is a quasi-static close packing whose elements barely
+turn, and epsd has an elastic part: its torque grows with the relative rotation, where
+type A's mu_r F_n R has none and is set-valued at zero spin.  The integrator applies type
+A as Coulomb friction on rolling, summed over a body's contacts against its rotation and at
+most stopping it within a half step (:func:`dem.contact.rolling.constant_torque`; an
+element is a particle of its own, so its lever R is its radius, as with
+``constant_torque_member``; ``constant_torque_effective`` takes the contact's R* and
+``constant_torque_fixed`` the ``rolling_lever``).  With "epsd" and with no
+rolling friction the force at 2 mm is the same (85.0 and 84.8 N): rolling resistance hardly
+matters in this test.  ``benchmarks/bench_crush.py --rolling-model constant_torque`` runs
+the benchmark with type A.
 """
 from __future__ import annotations
 
@@ -180,8 +185,8 @@ SETTINGS: dict[str, Setting] = {
                                "density (gravity / the same factor keeps the seed's weight); "
                                "1 = real masses", lo=1.0, hi=1e8, lo_open=False),
     **wall_settings(STEEL),
-    # "epsd" (type C): SPEC's type A "constant_torque" chatters in a compressed packing (see
-    # the module docstring)
+    # "epsd" (type C, with an elastic part) in a quasi-static close packing, where SPEC names
+    # type A "constant_torque" (see the module docstring)
     **rolling_settings(STUDY_A, model="epsd"),
     "seed_volume_cv": Setting(0.0, "-", "relative sd of the seed's volume (0: every run "
                               "crushes the seed of the mean axes)", lo=0.0, hi=0.3,
@@ -210,9 +215,10 @@ DEFAULTS: dict[str, float] = {k: SETTINGS[k].default for k in _BONDS + _SEED}
 
 PRESETS: dict[str, dict] = {
     "full": {},
-    # mass scaling, the usual quasi-static speed-up: at full resolution and 1 mm/s the run
-    # takes 68.5 instead of 572 s and the force at 2 mm moves by 0.002 % (kinetic energy /
-    # platen work 4e-6; benchmarks/bench_crush.py); studies/cottonseed_crush.yaml runs so
+    # mass scaling, the usual quasi-static speed-up: at full resolution and 1 mm/s the run is
+    # about 8 times shorter and the force at 2 mm moves by 0.002 % (kinetic energy / platen
+    # work 4e-6; benchmarks/bench_crush.py, docs/performance.md); studies/cottonseed_crush.yaml
+    # runs so
     "reduced": {"density_scaling": 100.0},
 }
 
@@ -250,8 +256,8 @@ class CompressionTest(SettingsMixin):
         divided by the same factor, so that the seed keeps its real weight: only inertia is
         scaled, and the quasi-static check (kinetic energy / platen work) bounds its effect.
     wall_density, wall_shear_modulus, wall_poisson: the plate and platen (steel).
-    rolling_model: rolling law, default "epsd" (type C; SPEC's type A "constant_torque"
-        chatters in a compressed packing: see the module docstring).
+    rolling_model: rolling law, default "epsd" (type C, elastic-plastic; SPEC's type A
+        "constant_torque" has no elastic part: see the module docstring).
     seed_volume_cv: relative sd of the seed's volume, [0, 0.3] (0: every run crushes the
         seed of the mean axes); > 0: each run's seed is scaled as :meth:`seed_scale` draws.
     curve_resolution: displacement step of the recorded curve (m); each point is the mean

@@ -30,9 +30,8 @@ give the outlet, the funnel or the drop height; these are our choices, all setti
 * a sink ``sink_depth`` (30 mm) below the disk surface: the seeds that run over the rim
   leave the simulation when their centre passes it (:meth:`dem.Simulation.remove_below`,
   checked every ``check_interval``), as the lab's seeds fall to the floor and out of both
-  photos.  A catch floor in its place kept them all in the simulation: in one full-scale run
-  of the previous version 1,460 of 5,272 seeds (28 %) ended on it, still moving and still
-  costing their contacts.
+  photos.  A catch floor in its place would keep them all in the simulation, still moving
+  and still costing their contacts (over a quarter of the seeds at full scale).
 
 Filling: ``n_seeds`` seeds (default 5,272 as the source simulates), or, when ``fill_height``
 is given, the count that fills the box to that height at solid fraction
@@ -155,7 +154,8 @@ PRESETS: dict[str, dict] = {
     # the quickstart's device (studies/quickstart.yaml): 2-sphere seeds, a box 100 x 20 mm
     # filled to 80 mm (about 930 seeds), a 50 mm disk with a 5 mm rim (the few seeds that run
     # out pile up above it), seeds 50 times softer, 30 % of the Rayleigh time, the flow cut at
-    # 1.5 s: 12-15 s a run on one core, where full scale takes 14-17 minutes on two
+    # 1.5 s: seconds a run on one core, where full scale takes minutes on two
+    # (docs/performance.md, "Lab tests")
     "reduced": {"n_spheres": 2, "box_length": 0.100, "count_scale": 0.4, "fill_height": 0.080,
                 "disk_diameter": 0.050, "rim_height": 0.005, "shear_modulus_scale": 0.02,
                 "time_step_fraction": 0.3, "flow_time_cap": 1.5, "fill_time_cap": 0.4},
@@ -163,16 +163,16 @@ PRESETS: dict[str, dict] = {
 # a small device whose flow stops, to read trends from (benchmarks/labtest_trends.py): the
 # reduced seeds in a box of the full width, 75 mm long, filled to 60 mm (about 1,300 seeds),
 # the height of the outlet (the whole end wall opens at the pull), a Verlet skin of 1.5
-# smallest radii (the same angles as 1.0, 10 % faster).  A 30 mm outlet arched at friction
-# 0.5 (repose 13.5 and 21.4 deg in two of three runs).  The reduced box (20 mm wide, two seed
+# smallest radii (the same angles as 1.0, fewer list builds: docs/labtests.md, "Fidelity
+# knobs").  A 30 mm outlet arched at friction 0.5.  The reduced box (20 mm wide, two seed
 # lengths) is held by its walls and mostly still drains at its 1.5 s cap.
 PRESETS["small"] = {**PRESETS["reduced"], "box_length": 0.075, "count_scale": 1.0,
                     "fill_height": 0.060, "flow_time_cap": 4.0, "skin_factor": 1.5}
 # Study B's full device and seed count with the reduced seeds (2 spheres, G x 0.02, 30 % of
-# the Rayleigh time): 110-165 s a run on one core.  The small box's repose angle falls from
-# rolling friction 0.09 to 0.17 (a step of seeds held at the outlet's lip takes the lower part
-# of its short slope); in the full box it rises (throwaway runs, seeds 1 and 2: 37.9, 42.8,
-# 43.9 deg at 0.01, 0.09, 0.17).
+# the Rayleigh time), for trends (benchmarks/labtest_trends.py).  The small box's repose
+# angle falls from rolling friction 0.09 to 0.17 (a step of seeds held at the outlet's lip
+# takes the lower part of its short slope); in the full box it rises (docs/labtests.md, the
+# seed box's trends at full_device).
 PRESETS["full_device"] = {"n_spheres": 2, "shear_modulus_scale": 0.02, "time_step_fraction": 0.3,
                           "skin_factor": 1.5}
 

@@ -183,14 +183,14 @@ def _frac(default, meaning, **kw):
 
 
 # The Verlet skin of the lab tests' neighbour lists (the engine's own default is 0.5 x the
-# smallest radius): 1.0 cut the list rebuilds of the quickstart's seed box from 4,029 to
-# 2,171 and its run from 13.3 to 11.0 s with the same responses (bench_labtests.py --skin).
+# smallest radius): 1.0 about halves the list rebuilds of the quickstart's seed box, with the
+# same responses (docs/labtests.md, "Fidelity knobs"; bench_labtests.py --skin).
 SKIN_FACTOR = Setting(1.0, "-", "fidelity: Verlet skin of the neighbour lists as a multiple of "
                       "the smallest element radius (wider: fewer list rebuilds while seeds fall "
                       "fast, more candidate pairs per step; no effect on the physics)", hi=10.0)
 # Particles renumbered along a space-filling curve (dem.Simulation.sort_spatially) this often:
-# on Study B's seed box mid-flow a sort made the step 16 % faster and costs 26-39 ms, the
-# time of about ten steps; every 0.02 s of simulated time (about 1,500 steps) it costs < 1 %.
+# a sort makes the steps of a mixed flow faster and costs about ten steps' time, so every
+# 0.02 s of simulated time (about 1,500 steps in Study B's seed box) it costs < 1 %.
 SORT_INTERVAL = Setting(0.02, "s", "fidelity: simulated time between renumberings of the "
                         "particles along a space-filling curve (memory order follows space; "
                         "no effect on the physics beyond rounding); 0: never", lo=0.0,
