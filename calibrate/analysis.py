@@ -137,7 +137,8 @@ def analyze_table(data: pd.DataFrame, factors: list[str], responses: list[str],
         res = rsm.anova_[r]
         table = res.table
         # the design check already says when there are no replicates
-        w = list(warnings) + [n for n in res.notes if not n.startswith("no replicated")]
+        w = list(warnings) + [n for n in res.notes
+                              if not n.startswith(("no replicated", "replicated design points"))]
         p_model = table.loc["Model", "p"]
         if np.isfinite(p_model) and p_model > ALPHA:
             w.append(f"response '{resp}': the model is not significant (p = {p_model:.4f})")

@@ -94,7 +94,12 @@ def anova(m: np.ndarray, y: np.ndarray, term_names: list[str],
         ss_pe = float(((y - group_means[inverse]) ** 2).sum())
         df_pe = n - len(labels)
         df_lof = df_e - df_pe
-        if df_pe > 0 and df_lof > 0:
+        if df_pe > 0 and df_lof > 0 and ss_pe <= 1e-12 * sst:
+            # replicates that agree to rounding (a deterministic simulator): the lack-of-fit
+            # F would divide by a pure error of zero, so any misfit would be "significant"
+            notes.append("replicated design points are identical (a deterministic "
+                         "simulator): no pure error, no lack-of-fit test")
+        elif df_pe > 0 and df_lof > 0:
             ms_pe = ss_pe / df_pe
             rows["Lack of Fit"] = _row(max(sse - ss_pe, 0.0), df_lof, ms_pe, df_pe)
             rows["Pure Error"] = {"sum_sq": ss_pe, "df": df_pe, "mean_sq": ms_pe,

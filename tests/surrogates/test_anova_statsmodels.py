@@ -54,3 +54,18 @@ def test_press_and_pure_error_against_brute_force():
     np.testing.assert_allclose(res.table.loc["Pure Error", "sum_sq"], pe, rtol=1e-10)
     assert res.table.loc["Pure Error", "df"] == len(y) - 8
     assert res.table.loc["Lack of Fit", "df"] == 8 - 6
+
+
+def test_identical_replicates_have_no_lack_of_fit_test():
+    """A deterministic simulator repeats its centre point to the digit: the pure error is 0
+    and the lack-of-fit F would be infinite for any misfit, so no test is made and a note
+    says why; the residual row is unchanged."""
+    rng = np.random.default_rng(6)
+    x = np.repeat(rng.uniform(-1, 1, size=(8, 2)), [3, 1, 1, 1, 1, 1, 1, 1], axis=0)
+    y = 1 + x[:, 0] + x[:, 1] ** 2 + 0.3 * np.sin(3 * x[:, 0])  # misfit, no noise
+    terms = model_terms("quadratic", 2)
+    groups = np.repeat(np.arange(8), [3, 1, 1, 1, 1, 1, 1, 1])
+    res = anova(model_matrix(x, terms), y, ["a", "b", "a:b", "a^2", "b^2"], groups)
+    assert "Lack of Fit" not in res.table.index and "Pure Error" not in res.table.index
+    assert any("identical" in n for n in res.notes)
+    assert res.table.loc["Residual", "df"] == len(y) - 6
