@@ -9,6 +9,7 @@ resumes without repeating a run (rows already in the CSV are skipped).
     .venv/bin/python benchmarks/seed_models.py spheres --law constant_torque_member --n 2,5,10
     .venv/bin/python benchmarks/seed_models.py volume  --law constant_torque_member
     .venv/bin/python benchmarks/seed_models.py table   # the tables of docs/validation/seed-models.md
+    .venv/bin/python benchmarks/seed_models.py figures # its figures, beside the CSV
 
 Each run is the full-scale test (100 g, ``CylinderLift(fidelity="full")``) on one thread; the
 jobs run in parallel processes.  The published points (``studies/data/studyA_bbd_angle.csv``,
@@ -85,8 +86,8 @@ def run_case(case: dict) -> dict:
 
 
 def _key(row):
-    return tuple(str(row[k]) for k in ("experiment", "law", "n_spheres", "volume", "A", "B", "C",
-                                        "seed"))
+    """A run is its case and seed: one asked for by two experiments is run once."""
+    return tuple(str(row[k]) for k in ("law", "n_spheres", "volume", "A", "B", "C", "seed"))
 
 
 def _done(path):
@@ -132,13 +133,16 @@ def table(path):
     against the source's DEM at its Box-Behnken and steepest-ascent points."""
     import statistics
 
-    groups, sources = {}, {}
+    groups, sources, seen = {}, {}, set()
     for r in _done(path).values():
         k = (r["law"], r["n_spheres"], r["volume"], r["A"], r["B"], r["C"])
-        groups.setdefault(k, []).append((float(r["stacking_angle"]), float(r["wall_s"]),
-                                         int(r["n_seeds"])))
         if r["source_angle"]:
             sources.setdefault(k, set()).add(r["source_angle"])
+        if (k, r["seed"]) in seen:   # the same run asked for by two experiments
+            continue
+        seen.add((k, r["seed"]))
+        groups.setdefault(k, []).append((float(r["stacking_angle"]), float(r["wall_s"]),
+                                         int(r["n_seeds"])))
     print("| rolling law | spheres | volume | A | B | C | stacking angle (deg) | sd | runs | "
           "source's DEM | seeds | s a run |")
     print("|---|---|---|---|---|---|---|---|---|---|---|---|")
@@ -169,10 +173,58 @@ def table(path):
                   f"{len(points)} points")
 
 
+def figures(path, out: Path):
+    """Two PNGs beside the CSV: our angle against the source's DEM at its published points
+    (one marker per seed model; the line is equality), and the angle at the source's optimum
+    against the spheres per seed (the fixed lever), each run a dot."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = list(_done(path).values())
+    pts = {**{(a, b): s for a, b, s in bbd_points()}, **{(a, b): s for a, b, s in ASCENT}}
+    fig, ax = plt.subplots(figsize=(5, 4.5))
+    for n, marker in (("2", "s"), ("5", "o"), ("10", "^"), ("20", "D")):
+        sel = {}
+        for r in rows:
+            ab = (float(r["A"]), float(r["B"]))
+            if (r["law"] == "constant_torque_fixed" and r["n_spheres"] == n and ab in pts
+                    and float(r["C"]) == C_DEFAULT and r["experiment"] in ("bbd", "ascent")):
+                sel[ab] = float(r["stacking_angle"])
+        if sel:
+            ax.scatter([pts[k] for k in sel], list(sel.values()), marker=marker,
+                       label=f"{n} spheres per seed")
+    lo, hi = 17, 38
+    ax.plot([lo, hi], [lo, hi], "k--", lw=1, label="equal")
+    ax.set(xlim=(lo, hi), ylim=(lo, hi), xlabel="source's DEM stacking angle (deg)",
+           ylabel="our stacking angle (deg)",
+           title="Study A's Box-Behnken and steepest-ascent points\n(fixed 0.35 mm lever, C = 0.195)")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out / "source_points.png", dpi=120)
+    plt.close(fig)
+    fig, ax = plt.subplots(figsize=(5, 4))
+    for r in rows:
+        if (r["law"] == "constant_torque_fixed" and (float(r["A"]), float(r["B"])) == OPTIMUM
+                and r["volume"] == "ellipsoid"):
+            ax.scatter(int(r["n_spheres"]), float(r["stacking_angle"]), color="C0")
+    ax.axhline(OPTIMUM_ANGLE, color="C1", ls="--", label=f"source's DEM ({OPTIMUM_ANGLE})")
+    ax.axhline(24.92, color="C2", ls=":", label="lab (24.92)")
+    ax.set(xscale="log", xlabel="spheres per seed", ylabel="stacking angle (deg)",
+           title="At the source's optimum (A 0.207, B 0.388, C 0.195)")
+    ax.set_xticks([2, 5, 10, 20], labels=["2", "5", "10", "20"])
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out / "spheres_per_seed.png", dpi=120)
+    plt.close(fig)
+    print(f"figures: {out / 'source_points.png'}, {out / 'spheres_per_seed.png'}")
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("experiment", choices=("levers", "bbd", "ascent", "spheres", "volume", "rolling",
-                                           "table"))
+                                           "table", "figures"))
     p.add_argument("--seeds", default="1,2")
     p.add_argument("--jobs", type=int, default=2)
     p.add_argument("--law", default="constant_torque")
@@ -186,6 +238,9 @@ def main(argv=None):
     args = p.parse_args(argv)
     if args.experiment == "table":
         table(args.csv)
+        return 0
+    if args.experiment == "figures":
+        figures(args.csv, args.csv.parent)
         return 0
     done = _done(args.csv)
     todo = [c for c in cases(args) if _key(c) not in done]

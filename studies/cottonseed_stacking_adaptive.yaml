@@ -40,7 +40,10 @@ fixed:
   friction_seed_wall: 0.51         # lab
   rolling_friction_seed_wall: 0.21 # lab
 stages:
-  adaptive: {initial: 8, batch: 2, max_runs: 16}
+  # 16 runs ended at max_runs with a compromise that re-ran 5.7 % low (23.51 +/- 0.91 deg,
+  # n 5): one run scatters by about 1 deg, a third of the tolerance's width, so the models
+  # need more runs near the optimum (docs/validation/cottonseed_stacking/)
+  adaptive: {initial: 8, batch: 2, max_runs: 24}
   verification:
     replicates: 5
     alpha: 0.05
