@@ -16,7 +16,7 @@ def register(subparsers) -> None:
                     "of repeats, or a one-sample test against the lab mean.  The replicates "
                     "come from a CSV (one row per run, e.g. another DEM code's) or are run "
                     "here with a virtual lab test (--labtest) and new seeds.  A response "
-                    "verifies when its mean is within --tolerance (default 3 %%) of the lab "
+                    "verifies when its mean is within --tolerance (default 3 %) of the lab "
                     "mean and the t-test does not reject; the equivalence test (TOST) and the "
                     "replicates' spread stand beside it.  Exit status 0 when every response "
                     "verifies, 1 when one does not.")
