@@ -220,7 +220,7 @@ def test_bad_material(kwargs, match):
     (dict(restitution=1.2, friction=0.3), "restitution"),
     (dict(restitution=0.5, friction=-0.1), "friction"),
     (dict(restitution=0.5, friction=0.3, rolling_friction=-0.01), "rolling_friction"),
-    (dict(restitution=0.5, friction=0.3, rolling_model="spring"), "valid rolling laws: cdt, constant_torque, epsd, none"),
+    (dict(restitution=0.5, friction=0.3, rolling_model="spring"), "valid rolling laws: cdt, constant_torque, constant_torque_effective, constant_torque_fixed, constant_torque_member, epsd, none"),
 ])
 def test_bad_interaction(kwargs, match):
     sim = dem.Simulation()
