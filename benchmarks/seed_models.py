@@ -214,6 +214,7 @@ def figures(path, out: Path):
     ax.set(xscale="log", xlabel="spheres per seed", ylabel="stacking angle (deg)",
            title="At the source's optimum (A 0.207, B 0.388, C 0.195)")
     ax.set_xticks([2, 5, 10, 20], labels=["2", "5", "10", "20"])
+    ax.set_xticks([], minor=True)
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(out / "spheres_per_seed.png", dpi=120)
