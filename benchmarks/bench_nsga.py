@@ -84,7 +84,7 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     from sklearn.exceptions import ConvergenceWarning
 
-    # the GP's hyperparameter optimiser warns on 13 noise-free runs (noise level at its lower
+    # the GP's hyperparameter optimizer warns on 13 noise-free runs (noise level at its lower
     # bound); the fit is only there to be timed against
     warnings.filterwarnings("ignore", category=ConvergenceWarning)
 

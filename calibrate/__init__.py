@@ -1,4 +1,4 @@
-"""Calibration workflow: designs, analysis, optimisation, verification and the command line.
+"""Calibration workflow: designs, analysis, optimization, verification and the command line.
 
 ``calibrate`` ties the DEM engine (:mod:`dem`) and the surrogates (:mod:`surrogates`)
 together; neither of those packages imports from here.

@@ -4,11 +4,11 @@
 lab targets in few runs:
 
 1. a space-filling start: ``initial`` points of a scrambled Latin hypercube of the bounds
-   (optimised for centred discrepancy, seeded);
+   (optimized for centred discrepancy, seeded);
 2. rounds of ``batch`` points (one per worker).  Each response gets a Gaussian process over
    the unit cube of the bounds (scikit-learn, anisotropic Matern 5/2 plus a white-noise term:
    DEM runs at one point scatter by a degree or more, so the models smooth rather than
-   interpolate).  The objective is the one the optimisation stage minimises with the minimax
+   interpolate).  The objective is the one the optimization stage minimises with the minimax
    rule, ``f(x) = max_i |y_i(x) - t_i| / |t_i|`` (the worst relative error).  A candidate's
    worth is its expected improvement of ``f`` over the best predicted value among the runs so
    far, estimated by Monte Carlo over the GPs' posteriors (fixed normal draws, so the
@@ -104,7 +104,7 @@ def _targets(targets: dict) -> dict[str, tuple[float, float | None, int | None]]
 
 def _fit(U: np.ndarray, y: np.ndarray, seed: int, kernel=None):
     """One GP on unit-cube inputs; ``kernel`` given: its hyperparameters are kept (no
-    optimisation), as the kriging believer's refits need."""
+    optimization), as the kriging believer's refits need."""
     from sklearn.gaussian_process import GaussianProcessRegressor
     from sklearn.gaussian_process.kernels import ConstantKernel, Matern, WhiteKernel
 

@@ -194,7 +194,7 @@ def _add_gp(results, data, factors, responses, rsm, seed):
         rs = ResponseSurface(model=rsm.model, coding=rsm.coding)
         results[resp]["loo"] = {
             "quadratic": loo_errors(rs, X, y),
-            # each left-out fit re-optimises its kernel from one start (no restarts): the
+            # each left-out fit re-optimizes its kernel from one start (no restarts): the
             # full fit's restarts guard against a poor optimum, LOO only needs honest refits
             "gp": loo_errors(GaussianProcessSurrogate(n_restarts_optimizer=0,
                                                       random_state=seed), X, y),

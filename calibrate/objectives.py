@@ -81,7 +81,7 @@ class Objective:
         return relative_error(y, self.target) if self.sense == "target" else y
 
     def minimised(self, y) -> np.ndarray:
-        """The quantity the optimiser minimises: the value, negated for ``maximize``."""
+        """The quantity the optimizer minimises: the value, negated for ``maximize``."""
         v = self.value(y)
         return -v if self.sense == "maximize" else v
 
@@ -218,7 +218,7 @@ class SurrogateObjectives:
         return np.column_stack([o.value(Y[:, j]) for o, j in zip(self.objectives, self._obj_idx)])
 
     def minimised(self, Y) -> np.ndarray:
-        """What the optimiser minimises (n, n_objectives): values, maximised ones negated."""
+        """What the optimizer minimises (n, n_objectives): values, maximised ones negated."""
         Y = np.atleast_2d(Y)
         return np.column_stack([o.minimised(Y[:, j])
                                 for o, j in zip(self.objectives, self._obj_idx)])

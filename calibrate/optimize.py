@@ -344,7 +344,7 @@ def _clean(v):
 
 
 # --------------------------------------------------------------------------------------
-# the optimiser
+# the optimizer
 
 def _check_inputs(so, bounds, fixed, pop, gen):
     factors = so.factors
@@ -357,7 +357,7 @@ def _check_inputs(so, bounds, fixed, pop, gen):
         raise UserError(f"factor '{both[0]}' is named twice: it has bounds and is fixed")
     free = [f for f in factors if f not in fixed]
     if not free:
-        raise UserError("every factor is fixed: nothing to optimise")
+        raise UserError("every factor is fixed: nothing to optimize")
     for f in free:
         if f not in bounds:
             raise UserError(f"factor '{f}' has neither bounds nor a fixed value")

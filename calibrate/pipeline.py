@@ -11,8 +11,8 @@ stage may read its responses from a CSV instead (``data:``).  What a stage passe
 - steepest ascent -> the response-surface ranges: the two steps that bracket the target, or
   the best step and its neighbours;
 - response surface -> the runs the surrogates are fitted to (quadratic with ANOVA, and a
-  Gaussian process; the study's ``surrogate.kind`` is the one optimised);
-- optimisation -> the compromise point (and more Pareto points if asked) to verify;
+  Gaussian process; the study's ``surrogate.kind`` is the one optimized);
+- optimization -> the compromise point (and more Pareto points if asked) to verify;
 - verification -> DEM replicates at those points, t-tests against the lab.
 
 Each stage's execution and its part of the report live in its module of
@@ -43,7 +43,7 @@ class StudyOutcome:
     rsm_ranges: dict = field(default_factory=dict)
     analysis: dict = field(default_factory=dict)        # response -> analyze_table result
     surrogates: dict = field(default_factory=dict)      # "quadratic" / "gp" -> fitted model
-    optimisation: object = None
+    optimization: object = None
     verification: object = None
     verified_points: list = field(default_factory=list)
     timings: dict = field(default_factory=dict)

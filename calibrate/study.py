@@ -3,7 +3,7 @@
 A study names the material, the device walls, the lab test and its settings, the lab
 measurements, the parameters to calibrate (with units and ranges), the fixed parameters, and
 the stages: screening (Plackett-Burman), steepest ascent, response surface (Box-Behnken or
-central composite), surrogate, optimisation (NSGA-II) and verification.  Any stage can be
+central composite), surrogate, optimization (NSGA-II) and verification.  Any stage can be
 left out (or ``skip: true``), given explicitly (a response surface on named factors without
 screening), or take its responses from a CSV file (``data:``) instead of DEM runs.
 
@@ -42,7 +42,7 @@ import numpy as np
 
 from calibrate.errors import UserError
 from calibrate.stages import (DESIGN_STAGES, PB_SIZES, STAGE_ORDER, STAGES, AdaptiveStage,
-                              Objective, OptimisationStage, ResponseSurfaceStage, ScreeningStage,
+                              Objective, OptimizationStage, ResponseSurfaceStage, ScreeningStage,
                               Stages, SteepestAscentStage, SurrogateStage, VerificationStage,
                               read_stages)
 from calibrate.stages.reading import (MAX_SEED, AnyKeys, DataSource, Reader, StudyError, key_path,
@@ -52,7 +52,7 @@ __all__ = [
     "StudyError", "Study", "SeedMaterial", "VolumeDistribution", "WallMaterial", "LabTestSpec",
     "Measurement", "Parameter", "FixedParameter", "DataSource", "ScreeningStage",
     "SteepestAscentStage", "ResponseSurfaceStage", "SurrogateStage", "Objective",
-    "OptimisationStage", "VerificationStage", "AdaptiveStage", "RunnerConfig", "Stages", "RunSpec", "UNITS",
+    "OptimizationStage", "VerificationStage", "AdaptiveStage", "RunnerConfig", "Stages", "RunSpec", "UNITS",
     "STAGE_ORDER", "DESIGN_STAGES", "load_study", "loads_study", "stage_design", "expand_runs",
     "derive_seed", "run_key", "plan_document", "load_stage_data", "summarize", "design_problems",
     "PB_SIZES",
@@ -261,7 +261,7 @@ class Study:
         return False
 
     def stage_seed(self, stage: str) -> int:
-        """A seed for a stage's own randomness (optimisation), derived from the master seed."""
+        """A seed for a stage's own randomness (optimization), derived from the master seed."""
         return derive_seed(self.seed, stage, 0, 0)
 
     # ---------------------------------------------------------------- lab test

@@ -60,7 +60,7 @@ def verdict(study, out) -> tuple[bool | None, str]:
         return False, f"Not calibrated: the study stopped before verification: {out.stopped}."
     if not out.verification:
         if chosen:
-            return None, (f"Not verified: no verification stage ran; the optimisation chose "
+            return None, (f"Not verified: no verification stage ran; the optimization chose "
                           f"{point}.")
         return None, "Not verified: no verification stage ran."
     v = out.verification[0]

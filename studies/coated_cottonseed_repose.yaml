@@ -61,7 +61,7 @@ stages:
     center: 5
     ranges: {X7: [0.13, 0.27], X8: [0.02, 0.08]}
   surrogate: {kind: quadratic, model: full}
-  optimisation:
+  optimization:
     objectives:
       - {response: repose_angle, kind: relative_error}
       - {response: accumulation_angle, kind: relative_error}

@@ -53,7 +53,7 @@ stages:
     factors: [D, E, H]
     center: 3
   surrogate: {kind: quadratic, model: full}
-  optimisation:
+  optimization:
     objectives:
       - {response: crushing_force, kind: relative_error}
     population: 200

@@ -63,7 +63,7 @@ stages:
     center: 3
     ranges: steepest_ascent
   surrogate: {kind: quadratic, model: full}
-  optimisation:
+  optimization:
     objectives:
       - {response: stacking_angle, kind: relative_error}
     population: 200

@@ -74,7 +74,7 @@ stages:
     alpha: rotatable
     center: 5
   surrogate: {kind: quadratic, model: reduced}
-  optimisation:
+  optimization:
     objectives:
       - {response: restitution, kind: relative_error}    # target: the measured 0.46
     population: 100

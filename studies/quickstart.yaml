@@ -65,7 +65,7 @@ stages:
     alpha: rotatable
     center: 3
   surrogate: {kind: quadratic, model: full}
-  optimisation:
+  optimization:
     objectives:
       - {response: repose_angle, kind: relative_error}
       - {response: accumulation_angle, kind: relative_error}

@@ -37,7 +37,7 @@ stages:
     ranges: {A: [0.2, 0.3], B: [0.3, 0.4], F: [4.0e6, 6.0e6]}
     data: data/studyA_bbd_angle.csv
   surrogate: {kind: quadratic, model: full}
-  optimisation:
+  optimization:
     objectives:
       - {response: angle, kind: relative_error}
     population: 200

@@ -21,11 +21,11 @@ class GaussianProcessSurrogate(RegressorMixin, BaseEstimator):
     nu : float
         Matern smoothness (1.5 or 2.5 are the usual choices).
     n_restarts_optimizer : int
-        Extra optimiser starts for the kernel hyperparameters (seeded by ``random_state``).
+        Extra optimizer starts for the kernel hyperparameters (seeded by ``random_state``).
     noise_level : float
         Initial white-noise variance, as a fraction of the normalised response variance.
     random_state : int
-        Seed of the optimiser restarts: the fit is reproducible.
+        Seed of the optimizer restarts: the fit is reproducible.
 
     Attributes
     ----------

@@ -35,7 +35,7 @@ def register(subparsers) -> None:
                    help="gp adds a Gaussian process and both surrogates' leave-one-out errors")
     p.add_argument("--coding", action="append", metavar="NAME=CENTER:HALF_RANGE",
                    help="override the coding of a factor (its units)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the GP optimiser restarts")
+    p.add_argument("--seed", type=int, default=0, help="seed of the GP optimizer restarts")
     p.add_argument("--json", action="store_true", help="print one JSON object and nothing else")
     p.add_argument("--plots", metavar="DIR", help="write PNG figures into DIR")
     p.set_defaults(func=run)

@@ -60,9 +60,9 @@ def run(args) -> int:
     out = run_study(study, workers=args.workers, scheduler=args.scheduler,
                     progress=args.progress, fresh=args.fresh)
     stream = sys.stderr if args.progress == "json" else sys.stdout
-    if out.optimisation is not None:
-        ch = out.optimisation.chosen
-        print("chosen (" + out.optimisation.rule + "): " + ", ".join(
+    if out.optimization is not None:
+        ch = out.optimization.chosen
+        print("chosen (" + out.optimization.rule + "): " + ", ".join(
             f"{k} = {float(ch[k]):.4g}" for k in out.rsm_factors), file=stream)
     for v in out.verification or []:
         for resp, row in v.table.iterrows():

@@ -26,10 +26,10 @@ from __future__ import annotations
 
 import dataclasses
 
-from calibrate.stages import (adaptive, optimisation, response_surface, screening,
+from calibrate.stages import (adaptive, optimization, response_surface, screening,
                               steepest_ascent, surrogate, verification)
 from calibrate.stages.adaptive import AdaptiveStage
-from calibrate.stages.optimisation import Objective, OptimisationStage
+from calibrate.stages.optimization import Objective, OptimizationStage
 from calibrate.stages.response_surface import ResponseSurfaceStage
 from calibrate.stages.screening import PB_SIZES, ScreeningStage
 from calibrate.stages.steepest_ascent import SteepestAscentStage
@@ -39,7 +39,7 @@ from calibrate.stages.verification import VerificationStage
 __all__ = [
     "STAGES", "STAGE_ORDER", "DESIGN_STAGES", "READ_ORDER", "Stages", "read_stages",
     "ScreeningStage", "SteepestAscentStage", "ResponseSurfaceStage", "AdaptiveStage",
-    "SurrogateStage", "Objective", "OptimisationStage", "VerificationStage", "PB_SIZES",
+    "SurrogateStage", "Objective", "OptimizationStage", "VerificationStage", "PB_SIZES",
 ]
 
 # name -> stage module, in the order the stages run
@@ -49,7 +49,7 @@ STAGES = {
     "response_surface": response_surface,
     "adaptive": adaptive,
     "surrogate": surrogate,
-    "optimisation": optimisation,
+    "optimization": optimization,
     "verification": verification,
 }
 STAGE_ORDER = tuple(STAGES)
@@ -59,7 +59,7 @@ DESIGN_STAGES = tuple(sorted((n for n, m in STAGES.items() if m.RUNS_LAB_TESTS),
                             key=lambda n: getattr(STAGES[n], "CHOOSES_ITS_RUNS", False)))
 # the order a study file's stages are read in: each checks the stages read before it (the
 # adaptive stage, that none of the stages it replaces is there)
-READ_ORDER = ("screening", "steepest_ascent", "response_surface", "surrogate", "optimisation",
+READ_ORDER = ("screening", "steepest_ascent", "response_surface", "surrogate", "optimization",
               "adaptive", "verification")
 
 

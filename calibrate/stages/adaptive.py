@@ -1,6 +1,6 @@
 """The adaptive stage: Gaussian processes choose the runs (the algorithm:
 :func:`calibrate.adaptive.calibrate_adaptive`), in place of screening, steepest ascent,
-response surface, surrogate and optimisation.  Passes on its predicted compromise to verify."""
+response surface, surrogate and optimization.  Passes on its predicted compromise to verify."""
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -11,7 +11,7 @@ KEYS = {"skip": "", "factors": "", "initial": "", "batch": "", "max_runs": "",
         "tolerance_pct": "", "on_unreachable": "", "ranges": ""}
 RUNS_LAB_TESTS = True
 CHOOSES_ITS_RUNS = True          # its points are chosen while it runs: no design beforehand
-REPLACES = ("screening", "steepest_ascent", "response_surface", "surrogate", "optimisation")
+REPLACES = ("screening", "steepest_ascent", "response_surface", "surrogate", "optimization")
 
 
 @dataclass(frozen=True)

@@ -348,7 +348,7 @@ class StageReader:
 
     def ranges_map(self, path, value, allow_point=False):
         """name -> (low, high) in the units typed; with ``allow_point`` one value holds the
-        factor there (optimisation bounds)."""
+        factor there (optimization bounds)."""
         rd = self.rd
         r = rd.mapping(path, value, {n: "" for n in self.names},
                        what="a mapping name -> [low, high]")

@@ -13,7 +13,7 @@ from calibrate.stages.reading import DataSource, to_float
 KEYS = {"skip": "", "design": "", "factors": "", "alpha": "", "center": "", "ranges": "",
         "replicates": "", "data": ""}
 RUNS_LAB_TESTS = True
-# its runs, a report section each: the surface before an extension (optimisation.on_unreachable:
+# its runs, a report section each: the surface before an extension (optimization.on_unreachable:
 # extend) and the extension's path come before the surface the optimum comes from
 REPORT_TABLES = ("response_surface_first", "extend_path", "response_surface")
 

@@ -1,5 +1,5 @@
 """Surrogates fitted to the response-surface runs: the quadratic (full, or reduced by backward
-elimination) with its ANOVA, and a Gaussian process; ``kind`` names the one optimised."""
+elimination) with its ANOVA, and a Gaussian process; ``kind`` names the one optimized."""
 from __future__ import annotations
 
 from dataclasses import dataclass

@@ -50,9 +50,9 @@ def parse(ctx, raw) -> VerificationStage | None:
         params = {}
         for n, v in pm.items():
             params[n] = rd.number(f"{path}.params.{n}", v, unit=ctx.parameter(n).unit)
-    elif "optimisation" not in ctx.read and "adaptive" not in ctx.read:
-        raise rd.error(path, "nothing to verify: the optimisation stage is skipped and no "
-                       "params are given", "params: {name: value}, or an optimisation "
+    elif "optimization" not in ctx.read and "adaptive" not in ctx.read:
+        raise rd.error(path, "nothing to verify: the optimization stage is skipped and no "
+                       "params are given", "params: {name: value}, or an optimization "
                        "or adaptive stage")
     resp = rd.name_list(f"{path}.responses", s["responses"], ctx.responses, "responses") \
         if "responses" in s else tuple(r for r in ctx.responses if r in measurements)
@@ -106,15 +106,15 @@ def run(ctx, vs) -> None:
 
     study, out = ctx.study, ctx.out
     pts = list(out.verified_points)
-    if out.optimisation is not None and vs.points > 1:
-        par = out.optimisation.pareto
+    if out.optimization is not None and vs.points > 1:
+        par = out.optimization.pareto
         extra = np.linspace(0, len(par) - 1, vs.points + 1)[1:].round().astype(int)
         for i in extra[: vs.points - 1]:
             pts.append({f: float(par.iloc[i][f]) for f in out.rsm_factors})
     design_table = None
     if vs.data is None:
         if vs.params is None and not pts:
-            raise UserError("verification: no point to verify (no optimisation stage and no verification.params)")
+            raise UserError("verification: no point to verify (no optimization stage and no verification.params)")
         design_table = stage_design(study, "verification", points=pts or None)
     df = ctx.stage_runs("verification", design_table, replicates=vs.replicates)
     resp = list(vs.responses) or list(study.responses)
@@ -136,7 +136,7 @@ def run(ctx, vs) -> None:
 
 
 def _surrogate_prediction(study, out, point, values) -> dict:
-    """What the optimised surrogate predicts at ``point`` for the verified responses (the
+    """What the optimized surrogate predicts at ``point`` for the verified responses (the
     GP with its sd)."""
     import pandas as pd
 

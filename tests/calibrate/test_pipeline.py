@@ -36,7 +36,7 @@ def full_study(path: Path, output: Path, **changes) -> Path:
         "response_surface": {"design": "ccd", "factors": "significant", "alpha": "rotatable",
                              "center": 3, "ranges": "steepest_ascent"},
         "surrogate": {"kind": "quadratic", "model": "full"},
-        "optimisation": {"objectives": [{"response": "restitution", "kind": "relative_error"}],
+        "optimization": {"objectives": [{"response": "restitution", "kind": "relative_error"}],
                          "population": 40, "generations": 40, "seed": 3, "compromise": "minimax"},
         "verification": {"replicates": 3, "alpha": 0.05, "test": "welch"},
     }
@@ -52,7 +52,7 @@ def warm():
 
 
 def _summary(out):
-    ch = out.optimisation.chosen
+    ch = out.optimization.chosen
     v = out.verification[0].table
     return ({f: round(float(ch[f]), 12) for f in out.rsm_factors},
             {r: round(float(v.loc[r, "mean"]), 12) for r in v.index})
@@ -72,7 +72,7 @@ def test_every_stage_then_resume_repeats_nothing(tmp_path, warm):
     assert abs(out.verification[0].table.loc["restitution", "mean"] - 0.46) < 0.01
     assert bool(out.verification[0].table.loc["restitution", "passed"])
     html = (tmp_path / "out" / "report.html").read_text()
-    for title in ("Screening", "Steepest ascent", "Response surface", "Optimisation (NSGA-II)",
+    for title in ("Screening", "Steepest ascent", "Response surface", "Optimization (NSGA-II)",
                   "Verification", "Time per stage"):
         assert f">{title}</h2>" in html
     assert html.count("data:image/png;base64,") >= 4
@@ -192,7 +192,7 @@ def test_a_data_only_study_needs_no_dem(tmp_path):
         "stages": {"response_surface": {"design": "bbd", "factors": ["A", "B", "F"], "center": 3,
                                         "data": str(data)},
                    "surrogate": {"kind": "quadratic", "model": "full"},
-                   "optimisation": {"objectives": [{"response": "angle", "kind": "relative_error"}],
+                   "optimization": {"objectives": [{"response": "angle", "kind": "relative_error"}],
                                     "population": 60, "generations": 60, "seed": 1,
                                     "bounds": {"A": [0.2, 0.25], "B": [0.35, 0.4], "F": 5e6}}},
     }
@@ -205,7 +205,7 @@ def test_a_data_only_study_needs_no_dem(tmp_path):
     out = run_study(study, progress="quiet")
     r2 = out.analysis["response_surface"]["angle"]["r2"]
     assert r2 == pytest.approx(0.9961, abs=1e-4)
-    ch = out.optimisation.chosen
+    ch = out.optimization.chosen
     assert 0.2 <= ch["A"] <= 0.25 and 0.35 <= ch["B"] <= 0.4
     assert abs(float(ch["angle"]) - 24.92) < 1e-2
 
@@ -214,7 +214,7 @@ def _drop_study(tmp_path, **changes):
     doc = yaml.safe_load(EXAMPLE.read_text())
     doc["output"] = str(tmp_path / "out")
     doc["runner"] = {"workers": 1}
-    doc["stages"]["optimisation"].update(population=20, generations=20)
+    doc["stages"]["optimization"].update(population=20, generations=20)
     doc["stages"]["verification"]["replicates"] = 3
     for k, v in changes.items():
         doc[k] = v
@@ -244,7 +244,7 @@ def test_an_unreachable_target_stops_before_verification(tmp_path, warm, capsys)
         assert "verification" not in store.stages()
     # the study may ask to go on: then it verifies (and fails, by the pass rule)
     doc = yaml.safe_load(path.read_text())
-    doc["stages"]["optimisation"]["on_unreachable"] = "continue"
+    doc["stages"]["optimization"]["on_unreachable"] = "continue"
     path.write_text(yaml.safe_dump(doc, sort_keys=False))
     assert main(["run", str(path), "--progress", "quiet", "--out", str(out)]) == 0
     summ = json.loads((out / "summary.json").read_text())
@@ -399,8 +399,8 @@ def test_extend_walks_to_an_unreachable_target_and_verifies_there(tmp_path, warm
     # restitution 0.80 lies beyond e_sw 0.35..0.60; the study lets the extension reach 0.95
     path = _drop_study(tmp_path, measurements={"restitution": {"mean": 0.80, "sd": 0.02, "n": 10}})
     doc = yaml.safe_load(path.read_text())
-    doc["stages"]["optimisation"]["on_unreachable"] = "extend"
-    doc["stages"]["optimisation"]["extend"] = {"limits": {"e_sw": [0.3, 0.95]}, "steps": 4}
+    doc["stages"]["optimization"]["on_unreachable"] = "extend"
+    doc["stages"]["optimization"]["extend"] = {"limits": {"e_sw": [0.3, 0.95]}, "steps": 4}
     path.write_text(yaml.safe_dump(doc, sort_keys=False))
     out = run_study(load_study(path), progress="quiet")
     first = out.reachability["response_surface_first"]
@@ -418,7 +418,7 @@ def test_extend_walks_to_an_unreachable_target_and_verifies_there(tmp_path, warm
     assert ">Response surface before the extension</h2>" in html
     # limits that do not reach far enough: extended once, still out of reach, stopped
     doc["output"] = str(tmp_path / "out2")
-    doc["stages"]["optimisation"]["extend"] = {"limits": {"e_sw": [0.3, 0.7]}}
+    doc["stages"]["optimization"]["extend"] = {"limits": {"e_sw": [0.3, 0.7]}}
     path.write_text(yaml.safe_dump(doc, sort_keys=False))
     out = run_study(load_study(path), progress="quiet")
     assert out.stopped and out.verification is None

@@ -14,7 +14,7 @@ ROOT = Path(__file__).resolve().parents[2]
 
 def test_the_table_orders_the_stages_as_they_run():
     assert STAGE_ORDER == ("screening", "steepest_ascent", "response_surface", "adaptive",
-                           "surrogate", "optimisation", "verification")
+                           "surrogate", "optimization", "verification")
     assert sorted(READ_ORDER) == sorted(STAGE_ORDER)
     # the adaptive stage is read after the stages it replaces
     assert all(READ_ORDER.index(s) < READ_ORDER.index("adaptive")

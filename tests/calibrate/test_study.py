@@ -86,10 +86,10 @@ def test_example_loads_into_si_dataclasses():
     assert [p.maps_to for p in s.parameters] == ["restitution_seed_wall", "friction_seed_wall"]
     assert s.parameters[0].hold == pytest.approx(0.475)
     assert s.fixed["rolling_friction_seed_wall"].value == 0.21
-    assert s.stages.enabled() == ["response_surface", "surrogate", "optimisation", "verification"]
+    assert s.stages.enabled() == ["response_surface", "surrogate", "optimization", "verification"]
     rs = s.stages.response_surface
     assert (rs.design, rs.factors, rs.alpha, rs.center) == ("ccd", ("e_sw", "mu_sw"), "rotatable", 5)
-    assert s.stages.optimisation.objectives[0].target == 0.46      # from the measurement
+    assert s.stages.optimization.objectives[0].target == 0.46      # from the measurement
     assert s.stages.verification.responses == ("restitution",)
     ref = s.labtest_ref()
     assert ref.settings == {"drop_height_mm": 150, "release_height_sd_mm": 1.0,
@@ -228,13 +228,13 @@ CASES = [
     ("stages.steepest_ascent", {"direction": {"e_sw": 0.2}, "steps": 5},
      "stages.steepest_ascent.steps", ["design row 4 sets e_sw = 1.075", "(0, 1]"]),
     ("stages.surrogate.kind", "kriging", "stages.surrogate.kind", ["quadratic, gp"]),
-    ("stages.optimisation.objectives[0].kind", "match", "stages.optimisation.objectives[0].kind",
+    ("stages.optimization.objectives[0].kind", "match", "stages.optimization.objectives[0].kind",
      ["relative_error, minimize, maximize"]),
-    ("stages.optimisation.objectives[0]", {"response": "restitution", "kind": "minimize", "target": 1},
-     "stages.optimisation.objectives[0].target", ["has no target"]),
-    ("stages.optimisation.population", 2, "stages.optimisation.population", ["out of range"]),
-    ("stages.optimisation.compromise", "weights", "stages.optimisation", ["missing key 'weights'"]),
-    ("stages.optimization", {}, "stages.optimization", ["did you mean 'optimisation'"]),
+    ("stages.optimization.objectives[0]", {"response": "restitution", "kind": "minimize", "target": 1},
+     "stages.optimization.objectives[0].target", ["has no target"]),
+    ("stages.optimization.population", 2, "stages.optimization.population", ["out of range"]),
+    ("stages.optimization.compromise", "weights", "stages.optimization", ["missing key 'weights'"]),
+    ("stages.optimisation", {}, "stages.optimisation", ["did you mean 'optimization'"]),
     ("stages.verification.replicates", 1, "stages.verification.replicates", ["out of range"]),
     ("stages.verification.test", "z", "stages.verification.test", ["welch, one_sample"]),
     ("stages.verification.alpha", 1.0, "stages.verification.alpha", ["(0, 1)"]),
@@ -320,7 +320,7 @@ def test_stages_need_what_they_build_on(tmp_path):
                                          "response-surface runs"):
         load(tmp_path, doc)
     doc = base()
-    doc["stages"]["optimisation"] = {"skip": True}
+    doc["stages"]["optimization"] = {"skip": True}
     with pytest.raises(StudyError, match="key stages.verification: nothing to verify"):
         load(tmp_path, doc)
     doc["stages"]["verification"]["params"] = {"e_sw": 0.46}
@@ -344,7 +344,7 @@ def studyA_doc(tmp_path):
         "stages": {"response_surface": {"design": "bbd", "factors": ["A", "B", "F"],
                                         "data": str(STUDY_A_BBD)},
                    "surrogate": {"kind": "quadratic"},
-                   "optimisation": {"objectives": [{"response": "angle"}],
+                   "optimization": {"objectives": [{"response": "angle"}],
                                     "bounds": {"A": [0.2, 0.25], "B": [0.35, 0.4]}}},
     }
 
@@ -355,7 +355,7 @@ def test_data_only_study(tmp_path):
     df = load_stage_data(s, "response_surface")
     assert list(df.columns) == ["run_id", "A", "B", "F", "angle"]
     assert len(df) == 15 and df["angle"].iloc[0] == 23.64
-    assert s.stages.optimisation.bounds == {"A": (0.2, 0.25), "B": (0.35, 0.4)}
+    assert s.stages.optimization.bounds == {"A": (0.2, 0.25), "B": (0.35, 0.4)}
     assert any("responses from" in line for line in summarize(s))
 
 
@@ -363,7 +363,7 @@ def test_data_file_problems_name_the_column(tmp_path):
     doc = studyA_doc(tmp_path)
     doc["labtest"]["responses"] = ["stacking_angle"]
     doc["measurements"] = {"stacking_angle": {"mean": 24.92, "sd": 0.5, "n": 5}}
-    doc["stages"]["optimisation"]["objectives"] = [{"response": "stacking_angle"}]
+    doc["stages"]["optimization"]["objectives"] = [{"response": "stacking_angle"}]
     with pytest.raises(StudyError, match=r"key stages.response_surface.data: data file .* has no "
                                          r"response column 'stacking_angle'; "
                                          r"allowed: columns run, A, B, F, angle"):

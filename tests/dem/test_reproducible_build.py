@@ -6,7 +6,7 @@ friction, the sink) in a subprocess with an empty Numba cache, which compiles ev
 then the same run in a subprocess that loads that cache: every response and every final
 position must be equal to the bit.  They were not while the kernels were compiled with
 ``fastmath``: its reassociation and contraction let LLVM round a function differently when it
-was optimised inside its caller (in a compiling process) than when the caller called the
+was optimized inside its caller (in a compiling process) than when the caller called the
 cached copy (in a loading process).
 """
 import json

@@ -1,4 +1,4 @@
-"""Optimisation: NSGA-II on the surrogates for the study's objectives, within the response
+"""Optimization: NSGA-II on the surrogates for the study's objectives, within the response
 surface's box (or given bounds); the compromise point (and more Pareto points if asked) goes
 on to verification.  When the surrogate cannot reach the targets together inside the box,
 ``on_unreachable`` stops the study, goes on, or extends the design toward the targets."""
@@ -28,7 +28,7 @@ class Objective:
 
 
 @dataclass(frozen=True)
-class OptimisationStage:
+class OptimizationStage:
     """NSGA-II on the surrogates: objectives, population, generations, seed, the compromise
     rule (minimax | utopia | knee | weights), bounds name -> (low, high) in units typed."""
 
@@ -42,10 +42,10 @@ class OptimisationStage:
     allow_extrapolation: bool = False
     on_unreachable: str = "stop"
     extend: dict | None = None      # on_unreachable: extend -> limits, steps, step, center
-    name: str = "optimisation"
+    name: str = "optimization"
 
 
-Stage = OptimisationStage
+Stage = OptimizationStage
 
 
 
@@ -60,22 +60,22 @@ def response_units(study) -> dict[str, str]:
     units.update({r: m.unit for r, m in study.measurements.items() if m.unit})
     return units
 
-def parse(ctx, raw) -> OptimisationStage | None:
-    """``stages.optimisation`` (None when skipped)."""
+def parse(ctx, raw) -> OptimizationStage | None:
+    """``stages.optimization`` (None when skipped)."""
     from calibrate.study import derive_seed
 
     rd = ctx.rd
-    path, s, skip, _ = ctx.common("optimisation", raw, KEYS)
+    path, s, skip, _ = ctx.common("optimization", raw, KEYS)
     if skip:
         return None
     if "surrogate" not in ctx.read:
-        raise rd.error(path, "the optimisation runs on the surrogates, and the surrogate "
+        raise rd.error(path, "the optimization runs on the surrogates, and the surrogate "
                        "stage is skipped", "skip: true, or a surrogate stage")
     objs = _objectives(ctx, path, s)
     pop = rd.integer(f"{path}.population", s.get("population", 200), 4, 100000)
     gen = rd.integer(f"{path}.generations", s.get("generations", 600), 1, 1000000)
     oseed = rd.integer(f"{path}.seed", s["seed"], 0, MAX_SEED) if "seed" in s \
-        else derive_seed(ctx.seed, "optimisation", 0, 0)
+        else derive_seed(ctx.seed, "optimization", 0, 0)
     compromise = rd.text(f"{path}.compromise", s.get("compromise", "minimax"),
                          ("minimax", "utopia", "knee", "weights"))
     weights = None
@@ -114,12 +114,12 @@ def parse(ctx, raw) -> OptimisationStage | None:
     elif "extend" in s:
         raise rd.error(f"{path}.extend", "extend goes with on_unreachable: extend",
                        "leave extend out, or on_unreachable: extend")
-    return OptimisationStage(tuple(objs), pop, gen, oseed, compromise, weights, bounds, allow,
+    return OptimizationStage(tuple(objs), pop, gen, oseed, compromise, weights, bounds, allow,
                              on_unreach, extend)
 
 
 def _objectives(ctx, path, s) -> list[Objective]:
-    """``stages.optimisation.objectives``: one per response the surrogate models."""
+    """``stages.optimization.objectives``: one per response the surrogate models."""
     rd = ctx.rd
     objs_raw = rd.sequence(f"{path}.objectives", s.get("objectives"), "a list of objectives")
     if not objs_raw:
@@ -171,7 +171,7 @@ def run(ctx, op) -> None:
 
     study, out = ctx.study, ctx.out
     if not out.surrogates:
-        raise UserError("optimisation: needs a fitted surrogate (stages response_surface and surrogate)")
+        raise UserError("optimization: needs a fitted surrogate (stages response_surface and surrogate)")
     kind = study.stages.surrogate.kind
     fs = out.rsm_factors
     resp = out.surrogate_responses
@@ -190,13 +190,13 @@ def run(ctx, op) -> None:
         box.update({study.parameter(k).name: tuple(map(float, v)) for k, v in op.bounds.items()})
     fixed = {f: lo for f, (lo, hi) in box.items() if lo == hi}
     box = {f: b for f, b in box.items() if f not in fixed}
-    out.optimisation = optimize(out.surrogates[kind], fs, resp, objs, box, fixed=fixed,
+    out.optimization = optimize(out.surrogates[kind], fs, resp, objs, box, fixed=fixed,
                                 pop=op.population, gen=op.generations, seed=op.seed,
                                 choose=op.compromise, weights=op.weights,
                                 units=response_units(study))
-    ch = out.optimisation.chosen
+    ch = out.optimization.chosen
     out.verified_points = [{f: float(ch[f]) for f in fs}]
-    so = out.optimisation.surrogate
+    so = out.optimization.surrogate
     reach = ctx.reach("response_surface", so.predict, fs, resp, box, fixed,
                       out.tables["response_surface"],
                       targets={o.response: o.target for o in objs if o.sense == "target"})
@@ -204,21 +204,21 @@ def run(ctx, op) -> None:
     if reach is not None and not reach.all and op.on_unreachable == "extend":
         reach = _extend(ctx, reach, objs, fs, resp, fixed, op, kind)
     if reach is not None and not reach.all and op.on_unreachable in ("stop", "extend"):
-        ctx.stop_unreachable(reach, "surrogate", "optimisation")
+        ctx.stop_unreachable(reach, "surrogate", "optimization")
 
 
 def _point_warnings(out, fs) -> list[str]:
     """The chosen point outside the design's ranges or on a bound of the search."""
     msgs = []
     df = out.tables.get("response_surface")
-    ch = out.optimisation.chosen
+    ch = out.optimization.chosen
     for f in fs:
         x = float(ch[f])
         lo, hi = float(df[f].min()), float(df[f].max())
         if x < lo - 1e-12 * max(1.0, abs(lo)) or x > hi + 1e-12 * max(1.0, abs(hi)):
             msgs.append(f"the chosen {f} = {x:.4g} lies outside the design's range "
                         f"{lo:.4g}..{hi:.4g}: the surrogate extrapolates there")
-        b = out.optimisation.bounds.get(f)
+        b = out.optimization.bounds.get(f)
         if b is not None:
             span = b[1] - b[0]
             if x <= b[0] + 1e-3 * span or x >= b[1] - 1e-3 * span:
@@ -248,7 +248,7 @@ def _extend(ctx, reach, objs, fs, resp, fixed, op, kind):
     targets = {o.response: o.target for o in objs if o.sense == "target"}
     tol = {r: default_tolerance(t, getattr(study.measurements.get(r), "sd", None))
            for r, t in targets.items()}
-    so = out.optimisation.surrogate
+    so = out.optimization.surrogate
     ridx = [so.responses.index(r) for r in targets]
     tv = np.array(list(targets.values()))
     tl = np.array([tol[r] for r in targets])
@@ -291,7 +291,7 @@ def _extend(ctx, reach, objs, fs, resp, fixed, op, kind):
         c = float(np.clip(float(best[f]), lo + alpha * h, hi - alpha * h))
         ranges[f] = (c - h, c + h)
     if len(free) < 2:
-        raise UserError("optimisation.on_unreachable: extend needs two or more free factors "
+        raise UserError("optimization.on_unreachable: extend needs two or more free factors "
                         "(a central composite)")
     design = central_composite(ranges, alpha="rotatable", center=ex["center"])
     pts = [{**fixed, **{f: float(r[f]) for f in free}} for _, r in design.iterrows()]
@@ -309,18 +309,18 @@ def _extend(ctx, reach, objs, fs, resp, fixed, op, kind):
     out.rsm_factors = free
     box = {f: (ranges[f][0] - (alpha - 1) * (ranges[f][1] - ranges[f][0]) / 2,
                ranges[f][1] + (alpha - 1) * (ranges[f][1] - ranges[f][0]) / 2) for f in free}
-    out.optimisation = optimize(out.surrogates[kind], free, resp, objs, box,
+    out.optimization = optimize(out.surrogates[kind], free, resp, objs, box,
                                 pop=op.population, gen=op.generations, seed=op.seed,
                                 choose=op.compromise, weights=op.weights,
                                 units=response_units(study))
-    ch = out.optimisation.chosen
+    ch = out.optimization.chosen
     out.verified_points = [{f: float(ch[f]) for f in free}]
     out.notes.append("extension: the targets were out of reach of the first response surface; "
                      f"a path of {len(dp)} runs and a central composite of {len(df)} runs "
                      "around its best run ("
                      + ", ".join(f"{f} {a:.4g}..{b:.4g}" for f, (a, b) in ranges.items())
                      + ") gave the surface the optimum comes from")
-    new = ctx.reach("response_surface", out.optimisation.surrogate.predict, free, resp, box, {},
+    new = ctx.reach("response_surface", out.optimization.surrogate.predict, free, resp, box, {},
                     df, targets=targets)
     out.warnings = [w for w in out.warnings if not w.startswith("the chosen ")]
     out.warnings += _point_warnings(out, free)
@@ -328,16 +328,16 @@ def _extend(ctx, reach, objs, fs, resp, fixed, op, kind):
 
 
 def report_section(study, out, tmp):
-    """The optimisation's section: the run, the chosen compromise, the Pareto set, its plots."""
-    if out.optimisation is None:
+    """The optimization's section: the run, the chosen compromise, the Pareto set, its plots."""
+    if out.optimization is None:
         return None
     import pandas as pd
 
     from calibrate.optimize import write_plots as op_plots
     from calibrate.report import Figure, Section, Table
 
-    r = out.optimisation
-    sec = Section("Optimisation (NSGA-II)", paragraphs=[
+    r = out.optimization
+    sec = Section("Optimization (NSGA-II)", paragraphs=[
         f"Population {r.pop}, generations {r.gen}, seed {r.seed}, {r.n_eval} evaluations "
         f"in {r.seconds:.1f} s; compromise {r.compromise_text()}; surrogate {study.stages.surrogate.kind}."] + list(r.warnings))
     ch = r.chosen
