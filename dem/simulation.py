@@ -828,13 +828,17 @@ class Simulation:
 
     def run_until_settled(self, max_time: float, kinetic_energy: float | None = None,
                           rms_speed: float = 0.005, check_every: float | None = None,
-                          min_time: float = 0.0, above: float | None = None) -> bool:
+                          min_time: float = 0.0, above: float | None = None,
+                          until=None) -> bool:
         """Run until the kinetic energy (J) stays below a threshold at two checks in a row,
         or until `max_time` more seconds have passed.  The threshold is `kinetic_energy`, or
         that of every particle moving at `rms_speed` (m/s).  above (m): if given, only the
         free spheres and clumps whose centre is above this height count, in the energy and
         in the mass of the threshold (particles that left the device, falling to a catch
-        floor, do not hold a run whose device has settled).  Returns True if settled."""
+        floor, do not hold a run whose device has settled).  until: if given, a callable
+        ``until(sim) -> bool`` asked at every check from `min_time` on; True ends the run as
+        settled too (a stop on what the run measures; the callable knows that it fired).
+        Returns True if settled."""
         if not float(max_time) > 0:
             raise DemInputError(f"max_time = {max_time!r} must be > 0 (s)")
         if above is not None:
@@ -853,7 +857,7 @@ class Simulation:
                 mass = self._mass[free].sum() + self._bmass[bsel].sum()
                 thr = 0.5 * mass * rms_speed ** 2
             below = below + 1 if self.kinetic_energy(above=above) < thr else 0
-            if below >= 2 and self.time >= t_min:
+            if self.time >= t_min and (below >= 2 or (until is not None and until(self))):
                 return True
         return False
 

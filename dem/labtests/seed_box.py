@@ -142,6 +142,19 @@ SETTINGS: dict[str, Setting] = {
     "min_flow_time": Setting(0.2, "s", "the flow is not checked for a stop before this time "
                              "after the pull"),
     "flow_time_cap": Setting(4.0, "s", "longest simulated time from the pull to the end"),
+    "angle_stop": Setting("off", "-", "a stop on the angles: 'stop' ends the flow when both "
+                          "angles have held within angle_stop_tolerance over "
+                          "angle_stop_window and the box has lost no seed meanwhile (the "
+                          "kinetic-energy stop stays the other way to end); 'record' tracks it "
+                          "and reports it in info (angle_stop_*) but runs on; 'off'", "choice",
+                          choices=("off", "stop", "record")),
+    "angle_stop_tolerance": Setting(0.2, "deg", "angle stop: largest change of either angle "
+                                    "over the window"),
+    "angle_stop_window": Setting(0.3, "s", "angle stop: simulated time both angles must hold"),
+    "angle_stop_box_loss": Setting(0.0, "seeds", "angle stop: most seeds the box may lose "
+                                   "over the window", lo_open=False),
+    "angle_check_interval": Setting(0.05, "s", "angle stop: simulated time between two "
+                                    "measurements of the angles during the flow"),
     **common("pour_solid_fraction", "pixel_size", "azimuths", "apex_exclude", "toe_exclude"),
     "crest_level": Setting(0.95, "-", "box slope: the crest is the last column within this "
                            "fraction of the fill height", hi=1.0),
@@ -342,39 +355,17 @@ class SeedBox(SettingsMixin):
         # hold a run whose slope and pile had long stopped.  At the sink they leave the
         # simulation.
         sim.add_recorder(s["check_interval"], lambda sm: sm.remove_below(lay["sink_z"]))
+        angles = (None if s["angle_stop"] == "off" else
+                  _AngleStop(self, s, lay, L, width, sim.time, n_elem // n))
         flow_stopped = sim.run_until_settled(max_time=s["flow_time_cap"],
                                              min_time=s["min_flow_time"], above=lay["disk_z"],
-                                             **settle)
+                                             until=angles, **settle)
         t_flow = sim.time - t_fill
 
         # measure
         P, Rr = sim.positions, sim.radii
-        in_box = ((P[:, 0] >= 0) & (P[:, 0] <= L) & (np.abs(P[:, 1]) <= 0.5 * width)
-                  & (P[:, 2] >= 0))
-        try:
-            repose = measure_pile_angle(P[in_box], Rr[in_box], pixel_size=s["pixel_size"],
-                                        azimuths=(90.0,), axis_center=(0.0, 0.0), kind="slope",
-                                        apex_exclude=s["apex_exclude"],
-                                        toe_exclude=s["toe_exclude"],
-                                        crest_level=s["crest_level"], floor_z=0.0)
-        except ValueError as exc:
-            raise RuntimeError(f"{self.name}: the slope left in the box could not be measured "
-                               f"({exc})") from None
-        rim_top = lay["disk_z"] + s["rim_height"]
+        repose, accum, in_box = self._angles(P, Rr, s, lay, L, width)
         rho = np.hypot(P[:, 0] - lay["funnel_x"], P[:, 1])
-        on_disk = ((rho <= 0.5 * s["disk_diameter"] + 2.0 * Rr) & (P[:, 2] + Rr > rim_top)
-                   & (P[:, 2] < lay["funnel_bottom_z"]))
-        if on_disk.sum() < 5:
-            raise RuntimeError(f"{self.name}: no pile above the disk's rim ({int(on_disk.sum())} "
-                               "spheres); too few seeds ran out of the box to fill the disk")
-        try:
-            accum = measure_pile_angle(P[on_disk], Rr[on_disk], pixel_size=s["pixel_size"],
-                                       azimuths=s["azimuths"], axis_center=(lay["funnel_x"], 0.0),
-                                       apex_exclude=s["apex_exclude"],
-                                       toe_exclude=s["toe_exclude"], floor_z=rim_top, kind="cone")
-        except ValueError as exc:
-            raise RuntimeError(f"{self.name}: the pile on the disk could not be measured ({exc}); "
-                               f"{int(on_disk.sum())} spheres above the rim") from None
 
         k = n_elem // n
         n_left = sim.n_particles // k
@@ -404,6 +395,10 @@ class SeedBox(SettingsMixin):
             "accumulation_pile_height": float(np.mean([v.height for v in accum.views])),
             "seed": float(seed),
         }
+        curves = {}
+        if angles is not None:
+            info.update(angles.info())
+            curves["angles_during_flow"] = np.array(angles.series, float).reshape(-1, 4)
         snapshot = {"positions": P, "radii": Rr, "velocities": sim.velocities,
                     "body": body_index(sim, n, n_elem)}
         return LabResult(
@@ -413,7 +408,102 @@ class SeedBox(SettingsMixin):
             snapshot=snapshot,
             images={"repose_angle": angle_figure_png(repose),
                     "accumulation_angle": angle_figure_png(accum)},
-            info=info)
+            curves=curves, info=info)
+
+
+    def _angles(self, P, Rr, s, lay, L, width):
+        """(repose, accumulation, in_box mask) of a state: the slope in the box and the pile
+        above the disk's rim (:func:`dem.measure_pile_angle` results); RuntimeError if either
+        cannot be measured."""
+        in_box = ((P[:, 0] >= 0) & (P[:, 0] <= L) & (np.abs(P[:, 1]) <= 0.5 * width)
+                  & (P[:, 2] >= 0))
+        try:
+            repose = measure_pile_angle(P[in_box], Rr[in_box], pixel_size=s["pixel_size"],
+                                        azimuths=(90.0,), axis_center=(0.0, 0.0), kind="slope",
+                                        apex_exclude=s["apex_exclude"],
+                                        toe_exclude=s["toe_exclude"],
+                                        crest_level=s["crest_level"], floor_z=0.0)
+        except ValueError as exc:
+            raise RuntimeError(f"{self.name}: the slope left in the box could not be measured "
+                               f"({exc})") from None
+        rim_top = lay["disk_z"] + s["rim_height"]
+        rho = np.hypot(P[:, 0] - lay["funnel_x"], P[:, 1])
+        on_disk = ((rho <= 0.5 * s["disk_diameter"] + 2.0 * Rr) & (P[:, 2] + Rr > rim_top)
+                   & (P[:, 2] < lay["funnel_bottom_z"]))
+        if on_disk.sum() < 5:
+            raise RuntimeError(f"{self.name}: no pile above the disk's rim ({int(on_disk.sum())} "
+                               "spheres); too few seeds ran out of the box to fill the disk")
+        try:
+            accum = measure_pile_angle(P[on_disk], Rr[on_disk], pixel_size=s["pixel_size"],
+                                       azimuths=s["azimuths"], axis_center=(lay["funnel_x"], 0.0),
+                                       apex_exclude=s["apex_exclude"],
+                                       toe_exclude=s["toe_exclude"], floor_z=rim_top, kind="cone")
+        except ValueError as exc:
+            raise RuntimeError(f"{self.name}: the pile on the disk could not be measured ({exc}); "
+                               f"{int(on_disk.sum())} spheres above the rim") from None
+        return repose, accum, in_box
+
+
+class _AngleStop:
+    """The stop on what the run is for, asked by :meth:`dem.Simulation.run_until_settled` at
+    every check: every ``angle_check_interval`` it measures both angles as the end of the
+    run does; it fires when, over the last ``angle_stop_window``, neither angle moved by
+    more than ``angle_stop_tolerance`` and the box lost at most ``angle_stop_box_loss``
+    seeds.  A state that cannot be measured (no pile above the rim yet) starts the window
+    again.  With ``angle_stop="record"`` it keeps the first firing and lets the run go on to
+    the kinetic-energy stop; either way the series of measurements is kept (``series``:
+    time after the pull s, repose deg, accumulation deg, seeds in the box), so that other
+    tolerances and windows can be judged from one run."""
+
+    def __init__(self, test, s, lay, L, width, t_pull, spheres_per_seed):
+        self.test, self.s, self.lay, self.L, self.width = test, s, lay, L, width
+        self.t_pull, self.k = t_pull, spheres_per_seed
+        self.series: list[tuple[float, float, float, float]] = []
+        self.window: list[tuple[float, float, float, float]] = []
+        self.fired: tuple[float, float, float] | None = None
+        self.measure_seconds = 0.0
+
+    def __call__(self, sim) -> bool:
+        s = self.s
+        t = sim.time - self.t_pull
+        # the checks come every check_interval (up to a step): half of one is the slack
+        if self.series and t < (self.series[-1][0] + s["angle_check_interval"]
+                                - 0.5 * s["check_interval"]):
+            return False
+        t0 = time.perf_counter()
+        try:
+            rep, acc, in_box = self.test._angles(sim.positions, sim.radii, s, self.lay, self.L,
+                                                 self.width)
+            row = (t, float(rep.angle), float(acc.angle), in_box.sum() / self.k)
+        except RuntimeError:
+            row = (t, math.nan, math.nan, math.nan)
+        self.measure_seconds += time.perf_counter() - t0
+        self.series.append(row)
+        if math.isnan(row[1]):
+            self.window.clear()
+            return False
+        self.window.append(row)
+        win = s["angle_stop_window"]
+        while len(self.window) > 1 and self.window[1][0] <= t - win + 1e-9:
+            self.window.pop(0)
+        a = np.array(self.window)
+        tol = s["angle_stop_tolerance"]
+        if not (a[0, 0] <= t - win + 1e-9 and np.ptp(a[:, 1]) <= tol and np.ptp(a[:, 2]) <= tol
+                and a[0, 3] - a[:, 3].min() <= s["angle_stop_box_loss"]):
+            return False
+        if self.fired is None:
+            self.fired = row[:3]
+        return s["angle_stop"] == "stop"
+
+    def info(self) -> dict:
+        f = self.fired
+        nan = math.nan
+        return {"angle_stop_fired": float(f is not None),
+                "angle_stop_time": f[0] if f else nan,
+                "angle_stop_repose": f[1] if f else nan,
+                "angle_stop_accumulation": f[2] if f else nan,
+                "angle_measurements": float(len(self.series)),
+                "angle_measure_seconds": self.measure_seconds}
 
 
 def _surface_height(P, R, length, width, px) -> float:

@@ -1,0 +1,131 @@
+#!/usr/bin/env python3
+"""Does the seed box's stop on its angles give the angles of the kinetic-energy stop?
+
+Each run records the angle stop (``angle_stop="record"``: both angles measured every
+``angle_check_interval`` during the flow, the first moment they held within the tolerance
+over the window with the box losing no seed) and runs on to the kinetic-energy stop (or the
+flow cap), whose state gives today's answer.  Per run: the two stops' times after the pull
+and the angles at each; per point: the mean and sd of the answer over the seeds (the
+run-to-run spread), the mean and largest difference between the two stops' angles, and the
+simulated flow time the angle stop saves.  Other tolerances, windows and box losses are
+judged from the same runs (``--variants``), replaying each run's series of measurements
+through the same rule.
+
+Command line (from the repository root; two of these side by side on 2 cores)::
+
+    .venv/bin/python benchmarks/seed_box_stop.py --preset full_device \
+        --points "0.1,0.09;0.3,0.09;0.3,0.01" --seeds 1,2,3,4,5,6,7,8
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+import time
+from types import SimpleNamespace
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
+
+import numpy as np  # noqa: E402
+
+from dem.labtests import SeedBox  # noqa: E402
+from dem.labtests.seed_box import _AngleStop  # noqa: E402
+
+
+class _Replay:
+    """A recorded series as the measurement the rule asks for."""
+
+    def __init__(self, series):
+        self.rows = {round(r[0], 9): r for r in series}
+        self.now = 0.0
+
+    def _angles(self, P, R, s, lay, L, width):
+        r = self.rows[round(self.now, 9)]
+        if math.isnan(r[1]):
+            raise RuntimeError("not measurable")
+        return (SimpleNamespace(angle=r[1]), SimpleNamespace(angle=r[2]),
+                np.ones(int(round(r[3])), bool))
+
+
+def replay(series, settings, tol, window, loss):
+    """(time, repose, accumulation) where the rule with these values fires first, or None."""
+    test = _Replay(series)
+    s = {**settings, "angle_stop": "stop", "angle_stop_tolerance": tol,
+         "angle_stop_window": window, "angle_stop_box_loss": loss}
+    stop = _AngleStop(test, s, {}, 0.0, 0.0, t_pull=0.0, spheres_per_seed=1)
+    sim = SimpleNamespace(time=0.0, positions=None, radii=None)
+    for r in series:
+        sim.time = test.now = r[0]
+        if stop(sim):
+            return stop.fired
+    return None
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--preset", default="full_device")
+    ap.add_argument("--points", default="0.3,0.09", help="X7,X8 pairs separated by ';'")
+    ap.add_argument("--seeds", default="1,2")
+    ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--variants", default="0.2,0.3,0;0.2,0.3,1;0.5,0.3,0;0.5,0.3,2",
+                    help="tolerance deg, window s, box loss seeds; separated by ';'")
+    args = ap.parse_args(argv)
+    box = SeedBox(fidelity=args.preset, threads=args.threads, angle_stop="record")
+    s = box.settings
+    seeds = [int(x) for x in args.seeds.split(",")]
+    points = [tuple(float(v) for v in p.split(",")) for p in args.points.split(";")]
+    variants = [tuple(float(v) for v in p.split(",")) for p in args.variants.split(";")]
+    print(f"# seed_box_stop: preset {args.preset}, {box.n_seeds} seeds, threads {args.threads}, "
+          f"flow cap {s['flow_time_cap']} s, measured every {s['angle_check_interval']} s; "
+          f"the run's own rule: tolerance {s['angle_stop_tolerance']} deg, window "
+          f"{s['angle_stop_window']} s, box loss {s['angle_stop_box_loss']} seeds")
+    print(f"{'X7':>5} {'X8':>5} {'seed':>4} {'t_end':>6} {'KE':>3} {'repose':>7} {'accum':>7}  "
+          + "  ".join(f"[{v[0]:g} deg, {v[1]:g} s, {v[2]:g}] t / d_rep / d_acc" for v in variants)
+          + f"  {'wall_s':>6} {'meas_s':>6}", flush=True)
+    t_all = time.perf_counter()
+    for x7, x8 in points:
+        end, per_var = [], {v: [] for v in variants}
+        for sd in seeds:
+            t0 = time.perf_counter()
+            res = box.run({"friction_seed_seed": x7, "rolling_friction_seed_seed": x8}, seed=sd)
+            r, i = res.responses, res.info
+            series = [tuple(row) for row in res.curves["angles_during_flow"]]
+            rep, acc, t_end = r["repose_angle"], r["accumulation_angle"], i["flow_time"]
+            end.append((rep, acc, t_end, i["flow_stopped"]))
+            cells = []
+            for v in variants:
+                f = replay(series, s, *v)
+                per_var[v].append(None if f is None else (f[0], f[1] - rep, f[2] - acc))
+                cells.append("never" if f is None else
+                             f"{f[0]:.2f} / {f[1] - rep:+.2f} / {f[2] - acc:+.2f}")
+            print(f"{x7:>5.3f} {x8:>5.3f} {sd:>4d} {t_end:>6.2f} {int(i['flow_stopped']):>3d} "
+                  f"{rep:>7.2f} {acc:>7.2f}  " + "  ".join(f"{c:>32}" for c in cells)
+                  + f"  {time.perf_counter() - t0:>6.1f} {i['angle_measure_seconds']:>6.1f}",
+                  flush=True)
+        e = np.array(end)
+        sd_rep, sd_acc = (np.std(e[:, 0], ddof=1), np.std(e[:, 1], ddof=1)) if len(e) > 1 \
+            else (math.nan, math.nan)
+        print(f"# ({x7}, {x8}): the answer over {len(e)} seeds: repose {e[:, 0].mean():.2f} / sd "
+              f"{sd_rep:.2f}, accumulation {e[:, 1].mean():.2f} / sd {sd_acc:.2f}; flow "
+              f"{e[:, 2].mean():.2f} s, {int(e[:, 3].sum())} of {len(e)} ended by the "
+              "kinetic-energy stop", flush=True)
+        for v, got in per_var.items():
+            fired = [g for g in got if g is not None]
+            if not fired:
+                print(f"#   [{v[0]:g} deg, {v[1]:g} s, {v[2]:g} seeds]: fired in none", flush=True)
+                continue
+            a = np.array(fired)
+            saved = np.mean([end[k][2] - g[0] for k, g in enumerate(got) if g is not None])
+            print(f"#   [{v[0]:g} deg, {v[1]:g} s, {v[2]:g} seeds]: fired in {len(a)} of "
+                  f"{len(got)}; repose difference mean {a[:, 1].mean():+.2f}, largest "
+                  f"{np.abs(a[:, 1]).max():.2f} deg; accumulation mean {a[:, 2].mean():+.2f}, "
+                  f"largest {np.abs(a[:, 2]).max():.2f} deg; flow time saved {saved:.2f} s "
+                  f"of {np.mean([end[k][2] for k, g in enumerate(got) if g is not None]):.2f}",
+                  flush=True)
+    print(f"# {time.perf_counter() - t_all:.0f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
