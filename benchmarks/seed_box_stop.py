@@ -70,6 +70,7 @@ def main(argv=None):
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--variants", default="0.2,0.3,0;0.2,0.3,1;0.5,0.3,0;0.5,0.3,2",
                     help="tolerance deg, window s, box loss seeds; separated by ';'")
+    ap.add_argument("--save", default=None, help="folder for each run's series of angles (CSV)")
     args = ap.parse_args(argv)
     box = SeedBox(fidelity=args.preset, threads=args.threads, angle_stop="record")
     s = box.settings
@@ -103,6 +104,18 @@ def main(argv=None):
                   f"{rep:>7.2f} {acc:>7.2f}  " + "  ".join(f"{c:>32}" for c in cells)
                   + f"  {time.perf_counter() - t0:>6.1f} {i['angle_measure_seconds']:>6.1f}",
                   flush=True)
+            # what held the rule at the end: the last window's moves (the smallest over the
+            # run's windows would also do; the last is what the kinetic-energy stop saw)
+            a = np.array(series)
+            last = a[a[:, 0] >= a[-1, 0] - s["angle_stop_window"] - 1e-9]
+            print(f"#   last {s['angle_stop_window']:g} s before the end: repose moved "
+                  f"{np.ptp(last[:, 1]):.2f} deg, accumulation {np.ptp(last[:, 2]):.2f} deg, "
+                  f"the box lost {last[0, 3] - last[:, 3].min():.1f} seeds", flush=True)
+            if args.save:
+                os.makedirs(args.save, exist_ok=True)
+                np.savetxt(os.path.join(args.save, f"series_{x7:g}_{x8:g}_seed{sd}.csv"), a,
+                           delimiter=",", header="t_after_pull_s,repose_deg,accumulation_deg,"
+                           "seeds_in_box", comments="")
         e = np.array(end)
         sd_rep, sd_acc = (np.std(e[:, 0], ddof=1), np.std(e[:, 1], ddof=1)) if len(e) > 1 \
             else (math.nan, math.nan)
