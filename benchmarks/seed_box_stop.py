@@ -62,6 +62,13 @@ def replay(series, settings, tol, window, loss):
     return None
 
 
+def last_readings_mean(series, n):
+    """Mean of the last n measurable readings of the accumulation angle (deg)."""
+    a = np.array(series, float)
+    a = a[~np.isnan(a[:, 2])]
+    return float(a[-n:, 2].mean())
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--preset", default="full_device")
@@ -93,7 +100,8 @@ def main(argv=None):
             r, i = res.responses, res.info
             series = [tuple(row) for row in res.curves["angles_during_flow"]]
             rep, acc, t_end = r["repose_angle"], r["accumulation_angle"], i["flow_time"]
-            end.append((rep, acc, t_end, i["flow_stopped"]))
+            n_last = int(round(s["angle_stop_window"] / s["angle_check_interval"]))
+            end.append((rep, acc, t_end, i["flow_stopped"], last_readings_mean(series, n_last)))
             cells = []
             for v in variants:
                 f = replay(series, s, *v)
@@ -123,6 +131,10 @@ def main(argv=None):
               f"{sd_rep:.2f}, accumulation {e[:, 1].mean():.2f} / sd {sd_acc:.2f}; flow "
               f"{e[:, 2].mean():.2f} s, {int(e[:, 3].sum())} of {len(e)} ended by the "
               "kinetic-energy stop", flush=True)
+        if len(e) > 1:
+            print(f"#   the mean of the disk's last {n_last} readings instead of the final one: "
+                  f"accumulation {e[:, 4].mean():.2f} / sd {np.std(e[:, 4], ddof=1):.2f}",
+                  flush=True)
         for v, got in per_var.items():
             fired = [g for g in got if g is not None]
             if not fired:
