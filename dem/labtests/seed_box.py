@@ -410,7 +410,6 @@ class SeedBox(SettingsMixin):
                     "accumulation_angle": angle_figure_png(accum)},
             curves=curves, info=info)
 
-
     def _angles(self, P, Rr, s, lay, L, width):
         """(repose, accumulation, in_box mask) of a state: the slope in the box and the pile
         above the disk's rim (:func:`dem.measure_pile_angle` results); RuntimeError if either
