@@ -12,7 +12,9 @@ defaults:
 * ``rolling_friction_seed_seed`` (X8, rolling friction seed-seed): 0.01, 0.09, 0.17
 
 with ``--reps`` replicates (seeds 1..reps, or from ``--first-seed``) per level; the table gives the mean and the sd
-over replicates of every angle response, and whether the means rise monotonically.  A first
+over replicates of every angle response, and whether the means rise monotonically (the
+cylinder lift's stacking angle against rolling friction with the default 0.35 mm lever: whether
+the levels differ by no more than chance, one-way ANOVA p > 0.05, as in the source).  A first
 row of the cylinder lift checks the other end: frictionless one-sphere seeds (all sliding
 and rolling friction 0), which must spread flat (< 5 deg).
 
@@ -33,6 +35,7 @@ import time
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
 import numpy as np  # noqa: E402
+from scipy.stats import f_oneway  # noqa: E402
 
 from dem.labtests import CylinderLift, SeedBox  # noqa: E402
 from dem.labtests import cylinder_lift, seed_box  # noqa: E402
@@ -48,6 +51,13 @@ FRICTIONLESS = {"friction_seed_seed": 0.0, "rolling_friction_seed_seed": 0.0,
 
 def angles(res):
     return {k: v for k, v in res.responses.items() if k.endswith("_angle")}
+
+
+def flat_expected(test_name: str, factor: str, settings: dict) -> bool:
+    """The one trend expected flat: the stacking angle against the seed-seed rolling friction
+    when the torque's lever is Study A's element radius (docs/validation/seed-models.md)."""
+    return (test_name == "cylinder_lift" and factor == "rolling_friction_seed_seed"
+            and settings["rolling_model"] == "constant_torque_fixed")
 
 
 def main(argv=None):
@@ -93,6 +103,7 @@ def main(argv=None):
         test = cls(fidelity=fid[name], threads=args.threads)
         for factor in factors:
             means: dict[str, list] = {}
+            samples: dict[str, list] = {}
             for level in LEVELS[factor]:
                 results = [test.run({factor: level}, seed=s) for s in seeds]
                 runs = [angles(r) for r in results]
@@ -102,15 +113,26 @@ def main(argv=None):
                 for k in runs[0]:
                     vals = np.array([rr[k] for rr in runs])
                     means.setdefault(k, []).append(vals.mean())
+                    samples.setdefault(k, []).append(vals)
                     sd = vals.std(ddof=1) if len(vals) > 1 else float("nan")
                     print(f"{name:<14} {factor:<27} {level:>6.2f}  {k:<20} {vals.mean():>7.2f} "
                           f"{sd:>6.2f}  {' '.join(f'{v:.2f}' for v in vals)}  "
                           f"(settled {ended}/{len(results)})", flush=True)
             for k, m in means.items():
-                mono = bool(np.all(np.diff(m) > 0))
-                all_ok &= mono
-                print(f"{name:<14} {factor:<27} {'':>6}  {k:<20} rises monotonically: "
-                      f"{'yes' if mono else 'NO'} ({' < '.join(f'{x:.2f}' for x in m)})", flush=True)
+                if flat_expected(name, factor, test.settings):
+                    # the lever of Study A's 0.35 mm elements: the source found no effect of
+                    # its rolling friction on the stacking angle (C: 0.05 deg over 0.13-0.26)
+                    p = f_oneway(*samples[k]).pvalue if len(seeds) > 1 else float("nan")
+                    ok = bool(p > 0.05)
+                    print(f"{name:<14} {factor:<27} {'':>6}  {k:<20} no significant effect, as "
+                          f"in the source: {'yes' if ok else 'NO'} (one-way ANOVA p = {p:.3f}; "
+                          f"{', '.join(f'{x:.2f}' for x in m)})", flush=True)
+                else:
+                    ok = bool(np.all(np.diff(m) > 0))
+                    print(f"{name:<14} {factor:<27} {'':>6}  {k:<20} rises monotonically: "
+                          f"{'yes' if ok else 'NO'} ({' < '.join(f'{x:.2f}' for x in m)})",
+                          flush=True)
+                all_ok &= ok
     print(f"# all checks {'passed' if all_ok else 'NOT passed'}; {time.perf_counter() - t_all:.0f} s")
     return 0 if all_ok else 1
 

@@ -17,6 +17,8 @@ Command lines (from the repository root), as docs/validation/quickstart-device.m
         --points "0.1,0.09;0.3,0.01;0.2,0.05;0.3,0.09;0.5,0.09"
     .venv/bin/python benchmarks/seed_box_devices.py --device medium \
         --points "0.35,0.09,0.25" --seeds 1,2,3,4,5
+    .venv/bin/python benchmarks/seed_box_devices.py --device medium --set n_spheres=5 \
+        --set rolling_model=constant_torque_fixed --points "0.1,0.09" --seeds 1,2
 """
 from __future__ import annotations
 
@@ -59,14 +61,35 @@ def parse_points(text):
     return pts
 
 
+def parse_settings(items):
+    """``KEY=VALUE`` pairs; a value is a number where it reads as one."""
+    out = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep:
+            raise SystemExit(f"--set: {item!r} is not KEY=VALUE")
+        try:
+            out[key] = int(value)
+        except ValueError:
+            try:
+                out[key] = float(value)
+            except ValueError:
+                out[key] = value
+    return out
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--device", default="medium", choices=sorted(DEVICES))
     ap.add_argument("--points", default="0.1,0.09;0.3,0.09")
     ap.add_argument("--seeds", default="1", help="comma-separated replicate seeds")
     ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="a seed-box setting over the device's, e.g. n_spheres=5 or "
+                    "rolling_model=constant_torque_fixed (repeatable)")
     args = ap.parse_args(argv)
     preset, over = DEVICES[args.device]
+    over = {**over, **parse_settings(args.set)}
     box = SeedBox(fidelity={**PRESETS[preset], **over, "threads": args.threads})
     seeds = [int(s) for s in args.seeds.split(",")]
     print(f"# seed_box_devices: device {args.device} = preset {preset} + {over}; "

@@ -157,20 +157,66 @@ def table(path):
               f"{src} | {n:.0f} | {t:.0f} |")
     sets = {"Box-Behnken": {(a, b): s for a, b, s in bbd_points()},
             "steepest-ascent": {(a, b): s for a, b, s in ASCENT}}
+    _points_table(groups, sets)
     for name, points in sets.items():
         per = {}
         for k, vals in groups.items():
             ab = (float(k[3]), float(k[4]))
             if ab in points and float(k[5]) == C_DEFAULT:
                 m = sum(x for x, _, _ in vals) / len(vals)
-                per.setdefault(k[:3], []).append(m - points[ab])
-        for k, d in sorted(per.items()):
-            if len(d) < 2:
+                per.setdefault(k[:3], []).append((points[ab], m))
+        for k, pairs in sorted(per.items()):
+            if len(pairs) < 3:
                 continue
+            d = [ours - src for src, ours in pairs]
+            mean_d = sum(d) / len(d)
             rms = math.sqrt(sum(x * x for x in d) / len(d))
+            # the part of the difference an offset does not explain, and how our angle
+            # follows the source's from point to point (least-squares slope)
+            centred = math.sqrt(sum((x - mean_d) ** 2 for x in d) / len(d))
+            xs = [src for src, _ in pairs]
+            ys = [ours for _, ours in pairs]
+            mx, my = sum(xs) / len(xs), sum(ys) / len(ys)
+            slope = (sum((x - mx) * (y - my) for x, y in zip(xs, ys))
+                     / sum((x - mx) ** 2 for x in xs))
             print(f"{name} points, {k[0]}, {k[1]} spheres, {k[2]} volume: RMS {rms:.2f} deg, "
-                  f"mean difference {sum(d) / len(d):+.2f} deg over {len(d)} of "
-                  f"{len(points)} points")
+                  f"mean difference {mean_d:+.2f} deg, RMS about it {centred:.2f} deg, slope "
+                  f"{slope:.2f} over {len(d)} of {len(points)} points")
+
+
+def _points_table(groups, sets, law="constant_torque_fixed"):
+    """Our angle per published point and seed model (the ellipsoid's volume, C 0.195), then
+    the paired differences between seed models over the points both were run at."""
+    models = sorted({int(k[1]) for k in groups if k[0] == law and k[2] == "ellipsoid"})
+
+    def ours(n, ab):
+        k = (law, str(n), "ellipsoid", *(str(x) for x in ab), str(C_DEFAULT))
+        vals = groups.get(k)
+        return sum(x for x, _, _ in vals) / len(vals) if vals else None
+
+    print()
+    print("| A | B | source's DEM | " + " | ".join(f"ours, {n} spheres" for n in models) + " |")
+    print("|---|---|---|" + "---|" * len(models))
+    for name, points in sets.items():
+        for ab, src in points.items():
+            cells = [ours(n, ab) for n in models]
+            if not any(c is not None for c in cells):
+                continue
+            tag = " (ascent)" if name == "steepest-ascent" else ""
+            print(f"| {ab[0]} | {ab[1]} | {src:.2f}{tag} | "
+                  + " | ".join("-" if c is None else f"{c:.2f}" for c in cells) + " |")
+    print()
+    for name, points in sets.items():
+        for i, n1 in enumerate(models):
+            for n2 in models[i + 1:]:
+                d = [ours(n2, ab) - ours(n1, ab) for ab in points
+                     if ours(n1, ab) is not None and ours(n2, ab) is not None]
+                if len(d) >= 2:
+                    m = sum(d) / len(d)
+                    sd = math.sqrt(sum((x - m) ** 2 for x in d) / (len(d) - 1))
+                    print(f"{name} points, {n2} against {n1} spheres: {m:+.2f} +/- {sd:.2f} "
+                          f"deg (mean / sd of the paired differences over {len(d)} points)")
+    print()
 
 
 def figures(path, out: Path):

@@ -31,8 +31,11 @@ labtest:
   # type-A rolling friction with the lever of Study A's DEM seed: its elements of 0.35 mm
   # (docs/validation/seed-models.md: the clump's centre-of-mass lever gave 40.6-41.1 deg at
   # the source's optimum where the source's DEM gave 25.1)
-  settings: {seed_mass_g: 100, lift_speed: 0.05, rolling_model: constant_torque_fixed,
-             rolling_lever_mm: 0.35}
+  # 5 spheres per seed, the affordable model (about half a 10-sphere run); it stands about
+  # 6 deg above the 10-sphere seed (docs/validation/seed-models.md), so its A, B, C are
+  # parameters of this seed model
+  settings: {seed_mass_g: 100, lift_speed: 0.05, n_spheres: 5,
+             rolling_model: constant_torque_fixed, rolling_lever_mm: 0.35}
   responses: [stacking_angle]
 fidelity: full
 measurements:

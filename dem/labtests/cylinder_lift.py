@@ -74,8 +74,15 @@ SETTINGS: dict[str, Setting] = {
     "lift_speed": Setting(STUDY_A.value("lift_speed"), "m/s", "speed at which the cylinder is "
                           f"lifted ({STUDY_A.note('lift_speed')})"),
     **seed_settings(STUDY_A),
+    # 10 spheres: the smallest count whose stacking angle moves by no more than its
+    # run-to-run spread on going to 20; 5 stand 6 deg higher (docs/validation/seed-models.md,
+    # "Spheres per seed")
+    **common("n_spheres", n_spheres=10),
     **wall_settings(STEEL),
-    **rolling_settings(STUDY_A),
+    # Study A's DEM seed is 440 bonded elements of 0.35 mm, each turning on its neighbours
+    # with its own radius as the lever; a rigid clump's centre-of-mass distance is 5-13 times
+    # that (docs/validation/seed-models.md, "The rolling-friction lever")
+    **rolling_settings(STUDY_A, model="constant_torque_fixed"),
     **common("mass_scale", "shear_modulus_scale", "time_step_fraction", "settle_speed",
              "check_interval"),
     "fill_time_cap": Setting(1.5, "s", "longest simulated time for the fill to settle"),

@@ -77,9 +77,12 @@ def test_lift_same_seed_same_result_other_seed_differs(lift_runs):
 
 def test_frictionless_spheres_spread_flat():
     # frictionless spheres never stop spreading on the plate: the pile is measured after
-    # 0.3 s, when the layer is still connected in the side views
+    # 0.3 s, when the layer is still connected in the side views.  SPEC's type-A law: on a
+    # one-sphere seed its lever is the sphere's radius (the test's default lever, 0.35 mm,
+    # is the element radius of Study A's many-sphere seed)
     test = CylinderLift(n_spheres=1, seed_mass=0.03, shear_modulus_scale=0.1,
-                        time_step_fraction=0.25, threads=1, pile_time_cap=0.3)
+                        time_step_fraction=0.25, threads=1, pile_time_cap=0.3,
+                        rolling_model="constant_torque")
     res = test.run(FRICTIONLESS, seed=4)
     assert res.responses["stacking_angle"] < 5.0
     rough = test.run({}, seed=4)          # the same seeds with Study A's friction stand up
