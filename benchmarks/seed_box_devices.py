@@ -31,6 +31,7 @@ sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
 import numpy as np  # noqa: E402
 
+from dem.errors import DemInputError  # noqa: E402
 from dem.labtests import SeedBox  # noqa: E402
 from dem.labtests.seed_box import PRESETS  # noqa: E402
 
@@ -90,7 +91,10 @@ def main(argv=None):
     args = ap.parse_args(argv)
     preset, over = DEVICES[args.device]
     over = {**over, **parse_settings(args.set)}
-    box = SeedBox(fidelity={**PRESETS[preset], **over, "threads": args.threads})
+    try:
+        box = SeedBox(fidelity={**PRESETS[preset], **over, "threads": args.threads})
+    except DemInputError as exc:
+        raise SystemExit(f"seed_box_devices: {exc}") from None
     seeds = [int(s) for s in args.seeds.split(",")]
     print(f"# seed_box_devices: device {args.device} = preset {preset} + {over}; "
           f"{box.n_seeds} seeds; fixed {FIXED}")
