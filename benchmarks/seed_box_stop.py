@@ -15,6 +15,8 @@ Command line (from the repository root; two of these side by side on 2 cores)::
 
     .venv/bin/python benchmarks/seed_box_stop.py --preset full_device \
         --points "0.1,0.09;0.3,0.09;0.3,0.01" --seeds 1,2,3,4,5,6,7,8
+    .venv/bin/python benchmarks/seed_box_stop.py --device medium --points "0.3,0.09" \
+        --seeds 1,2,3,4,5,6,7,8
 """
 from __future__ import annotations
 
@@ -30,7 +32,8 @@ sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 import numpy as np  # noqa: E402
 
 from dem.labtests import SeedBox  # noqa: E402
-from dem.labtests.seed_box import _AngleStop  # noqa: E402
+from dem.labtests.seed_box import PRESETS, _AngleStop  # noqa: E402
+from seed_box_devices import DEVICES  # noqa: E402  (this folder is on the path as the script's)
 
 
 class _Replay:
@@ -72,6 +75,9 @@ def last_readings_mean(series, n):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--preset", default="full_device")
+    ap.add_argument("--device", default=None, choices=sorted(DEVICES),
+                    help="a device of seed_box_devices.py (a preset with overrides) instead "
+                    "of --preset")
     ap.add_argument("--points", default="0.3,0.09", help="X7,X8 pairs separated by ';'")
     ap.add_argument("--seeds", default="1,2")
     ap.add_argument("--threads", type=int, default=1)
@@ -79,7 +85,13 @@ def main(argv=None):
                     help="tolerance deg, window s, box loss seeds; separated by ';'")
     ap.add_argument("--save", default=None, help="folder for each run's series of angles (CSV)")
     args = ap.parse_args(argv)
-    box = SeedBox(fidelity=args.preset, threads=args.threads, angle_stop="record")
+    if args.device:
+        preset, over = DEVICES[args.device]
+        box = SeedBox(fidelity={**PRESETS[preset], **over}, threads=args.threads,
+                      angle_stop="record")
+        args.preset = f"{preset} + {over} (device {args.device})"
+    else:
+        box = SeedBox(fidelity=args.preset, threads=args.threads, angle_stop="record")
     s = box.settings
     seeds = [int(x) for x in args.seeds.split(",")]
     points = [tuple(float(v) for v in p.split(",")) for p in args.points.split(";")]
