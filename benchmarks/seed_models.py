@@ -187,12 +187,15 @@ def table(path):
 def _points_table(groups, sets, law="constant_torque_fixed"):
     """Our angle per published point and seed model (the ellipsoid's volume, C 0.195), then
     the paired differences between seed models over the points both were run at."""
-    models = sorted({int(k[1]) for k in groups if k[0] == law and k[2] == "ellipsoid"})
-
     def ours(n, ab):
         k = (law, str(n), "ellipsoid", *(str(x) for x in ab), str(C_DEFAULT))
         vals = groups.get(k)
         return sum(x for x, _, _ in vals) / len(vals) if vals else None
+
+    # the seed models run at one published point at least
+    models = sorted({int(k[1]) for k in groups if k[0] == law and k[2] == "ellipsoid"
+                     and any(ours(int(k[1]), ab) is not None
+                             for points in sets.values() for ab in points)})
 
     print()
     print("| A | B | source's DEM | " + " | ".join(f"ours, {n} spheres" for n in models) + " |")

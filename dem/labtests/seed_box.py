@@ -355,8 +355,9 @@ class SeedBox(SettingsMixin):
         # hold a run whose slope and pile had long stopped.  At the sink they leave the
         # simulation.
         sim.add_recorder(s["check_interval"], lambda sm: sm.remove_below(lay["sink_z"]))
+        k = n_elem // n
         angles = (None if s["angle_stop"] == "off" else
-                  _AngleStop(self, s, lay, L, width, sim.time, n_elem // n))
+                  _AngleStop(self, s, lay, L, width, sim.time, k))
         flow_stopped = sim.run_until_settled(max_time=s["flow_time_cap"],
                                              min_time=s["min_flow_time"], above=lay["disk_z"],
                                              until=angles, **settle)
@@ -367,7 +368,6 @@ class SeedBox(SettingsMixin):
         repose, accum, in_box = self._angles(P, Rr, s, lay, L, width)
         rho = np.hypot(P[:, 0] - lay["funnel_x"], P[:, 1])
 
-        k = n_elem // n
         n_left = sim.n_particles // k
         seed_of = np.repeat(np.arange(n_left), k)
         def count(mask):
