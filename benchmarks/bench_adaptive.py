@@ -81,7 +81,7 @@ def rsm_workflow(simulate, seed: int):
     model = fit_surrogate(df, ["X7", "X8"], ["repose", "accumulation"], "quadratic", "quadratic")
     res = optimize(model, ["X7", "X8"], ["repose", "accumulation"],
                    [O.target("repose", 34.70), O.target("accumulation", 29.05)], dict(BOUNDS),
-                   pop=100, gen=100, seed=seed, choose="minimax")
+                   population=100, generations=100, seed=seed, compromise="minimax")
     return {f: float(res.chosen[f]) for f in ("X7", "X8")}, len(df)
 
 

@@ -57,7 +57,7 @@ def build(kind: str, n_seeds: int, threads: int, seed: int = 1) -> dem.Simulatio
             sim.add_clumps(SeedTemplate([[0.0, 0.0, 0.0]], [r0]), m, positions=pos, scales=rad / r0)
     sim.add_wall(dem.Plane(point=(0, 0, 0), normal=(0, 0, 1)), m, name="floor")
     sim.add_wall(dem.Cylinder(radius=rcyl, height=math.inf, base=(0, 0, -1.0)), m, name="cylinder")
-    sim.time_step = 1e-5
+    sim.set_time_step(seconds=1e-5)
     return sim
 
 

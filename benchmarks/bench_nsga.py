@@ -103,7 +103,7 @@ def main(argv=None) -> int:
     for name, model in (("quadratic", quad), ("gp", gp)):
         res, t = timed(f"two responses, {name} surrogate",
                        lambda m=model: optimize(m, factors, responses, objectives, bounds,
-                                                pop=a.pop, gen=a.gen, seed=a.seed), a.reps)
+                                                population=a.pop, generations=a.gen, seed=a.seed), a.reps)
         print(describe(res))
         results[name] = t
 
@@ -130,7 +130,7 @@ def main(argv=None) -> int:
     res, _ = timed("Study A target set (1 response, quadratic)",
                    lambda: optimize(angle, ["A", "B", "F"], ["angle"], [target("angle", 24.92)],
                                     {"A": (0.2, 0.25), "B": (0.35, 0.4)}, fixed={"F": 5e6},
-                                    pop=a.pop, gen=a.gen, seed=a.seed, tolerance=1e-3), a.reps)
+                                    population=a.pop, generations=a.gen, seed=a.seed, tolerance=1e-3), a.reps)
     print(describe(res))
     print(f"    A from {res.pareto.A.min():.4f} to {res.pareto.A.max():.4f}, "
           f"max |angle - 24.92| = {np.abs(res.pareto.angle - 24.92).max():.2e} deg")

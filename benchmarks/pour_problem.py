@@ -36,5 +36,5 @@ def build(positions, radii, rolling="cdt", threads=None, dt=1e-5, skin=0.5e-3,
     sim.add_spheres(m, positions=positions, radii=radii)
     sim.add_wall(dem.Plane(point=(0, 0, 0), normal=(0, 0, 1)), m, name="floor")
     sim.add_wall(dem.Cylinder(radius=cyl_radius, height=math.inf, base=(0, 0, -1.0)), m, name="cylinder")
-    sim.time_step = dt
+    sim.set_time_step(seconds=dt)
     return sim

@@ -108,8 +108,7 @@ def _nsga2(problem, pop: int, gen: int, seed: int, sampling=None):
     algorithm = NSGA2(pop_size=pop,
                       sampling=FloatRandomSampling() if sampling is None else sampling)
     # one BLAS thread: the surrogate's matrices are small (population x training runs), and
-    # waking a second BLAS thread for each costs more than it gains (a GP prediction of 200
-    # points took 6 ms with two OpenBLAS threads on a busy 2-core machine, 1.9 ms with one)
+    # waking a second BLAS thread for each costs more than it gains
     with threadpool_limits(limits=1, user_api="blas"):
         return pymoo_minimize(problem, algorithm, ("n_gen", gen), seed=int(seed),
                               verbose=False)
@@ -393,8 +392,8 @@ def _table(so: SurrogateObjectives, X: np.ndarray) -> pd.DataFrame:
 
 def optimize(model, factors: list[str], responses: list[str], objectives: list[Objective],
              bounds: dict[str, tuple[float, float]], fixed: dict[str, float] | None = None,
-             constraints: list[Constraint] = (), pop: int = DEFAULT_POP,
-             gen: int = DEFAULT_GEN, seed: int = 0, choose: str = "minimax",
+             constraints: list[Constraint] = (), population: int = DEFAULT_POP,
+             generations: int = DEFAULT_GEN, seed: int = 0, compromise: str = "minimax",
              weights: dict[str, float] | None = None,
              tolerance: float | None = None,
              units: dict[str, str] | None = None) -> OptimizationResult:
@@ -406,8 +405,9 @@ def optimize(model, factors: list[str], responses: list[str], objectives: list[O
     bounds : free factor -> (low, high), actual units; every factor not in ``fixed``.
     fixed : factor -> value, actual units.
     constraints : :class:`Constraint` list on predicted responses.
-    pop, gen, seed : NSGA-II population size, generations and seed (repeatable).
-    choose, weights : compromise rule (:data:`RULES`); ``weights`` response -> weight for
+    population, generations, seed : NSGA-II population size, generations and seed (the
+        study file's keys; repeatable).
+    compromise, weights : compromise rule (:data:`RULES`); ``weights`` response -> weight for
         the rule ``weights`` (omitted objectives weigh 0).
     tolerance : one objective only: the set holds every point whose distance (|y - t| for a
         target, y - y* or y* - y for minimize/maximize; response units) is within
@@ -417,6 +417,7 @@ def optimize(model, factors: list[str], responses: list[str], objectives: list[O
     """
     fixed = {k: float(v) for k, v in dict(fixed or {}).items()}
     so = SurrogateObjectives(model, factors, responses, objectives, constraints)
+    pop, gen, choose = population, generations, compromise
     free = _check_inputs(so, dict(bounds), fixed, pop, gen)
     bounds = {f: (float(bounds[f][0]), float(bounds[f][1])) for f in free}
     w = None

@@ -32,14 +32,11 @@ Command line (one stage whose design the study fixes)::
 
     calibrate run STUDY.yaml --stage STAGE [--workers N | --scheduler ADDR] [--out DIR]
         [--progress bar|quiet|json]
-
-(``python -m calibrate.runner STUDY.yaml STAGE`` does the same.)
 """
 from __future__ import annotations
 
 import math
 import os
-import sys
 import time
 import uuid
 from concurrent.futures import FIRST_COMPLETED, CancelledError, wait
@@ -502,9 +499,10 @@ def run_one_stage(study, stage: str, workers=None, scheduler=None, progress="bar
     0 when the stage ran to its end, 1 when it stopped early."""
     from calibrate.progress import Progress
     from calibrate.store import ResultStore
+    from calibrate.stages import STAGES
     from calibrate.study import DESIGN_STAGES
 
-    fixed = [s for s in DESIGN_STAGES if s != "adaptive"]
+    fixed = [s for s in DESIGN_STAGES if not getattr(STAGES[s], "CHOOSES_ITS_RUNS", False)]
     if stage not in fixed:
         raise UserError(f"--stage {stage}: must be one of {', '.join(fixed)} (the adaptive stage "
                         "chooses its runs as it goes: run it with calibrate run)")
@@ -512,39 +510,3 @@ def run_one_stage(study, stage: str, workers=None, scheduler=None, progress="bar
             Runner.from_study(study, workers=workers, scheduler=scheduler) as runner:
         res = run_stage(study, stage, runner=runner, store=store, progress=Progress(progress))
     return 1 if res.stopped else 0
-
-
-def main(argv=None) -> int:
-    """``python -m calibrate.runner STUDY STAGE``: the same as ``calibrate run STUDY --stage
-    STAGE`` (kept for scripts written against it)."""
-    import argparse
-    import dataclasses
-    from pathlib import Path
-
-    from calibrate.progress import MODES
-    from calibrate.study import load_study
-
-    ap = argparse.ArgumentParser(prog="python -m calibrate.runner",
-                                 description="The same as: calibrate run STUDY.yaml --stage STAGE")
-    ap.add_argument("study", metavar="STUDY.yaml")
-    ap.add_argument("stage")
-    g = ap.add_mutually_exclusive_group()
-    g.add_argument("--workers", type=int, help="local worker processes")
-    g.add_argument("--scheduler", help="Dask scheduler address (tcp://HOST:PORT)")
-    ap.add_argument("--output", "--out", dest="output",
-                    help="results folder (default: the study's output)")
-    ap.add_argument("--progress", choices=MODES, default="bar")
-    args = ap.parse_args(argv)
-    try:
-        study = load_study(args.study)
-        if args.output:
-            study = dataclasses.replace(study, output=Path(args.output))
-        return run_one_stage(study, args.stage, workers=args.workers, scheduler=args.scheduler,
-                             progress=args.progress)
-    except UserError as exc:
-        print(f"calibrate.runner: error: {exc}", file=sys.stderr)
-        return 2
-
-
-if __name__ == "__main__":
-    sys.exit(main())

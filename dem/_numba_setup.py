@@ -6,8 +6,8 @@ after that file changes.  The cache therefore lives in a folder named after a ha
 kernel sources (dem/contact, dem/kernels): any edit gives a fresh folder.  A user's
 NUMBA_CACHE_DIR is respected as the parent folder.
 
-Threading: prefer Numba's OpenMP layer; a parallel loop costs ~5 us there against ~650 us
-under TBB on this kind of machine (measured for the engine issue).
+Threading: prefer Numba's OpenMP layer: a step starts several parallel loops, and OpenMP starts
+one about a hundred times faster than TBB on a few cores.
 """
 import hashlib
 import os

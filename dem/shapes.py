@@ -1,6 +1,6 @@
 """Seed shapes: the volume of a seed from its three axes, and axes scaled to a volume.
 
-The volume formula is the one both cotton-seed studies use (see SPEC.md), commonly
+The volume formula is the one both cotton-seed studies use (see docs/sources.md), commonly
 attributed to Jain & Bal (1997) for seeds whose outline is close to a prolate spheroid with a
 flattened cross-section:
 

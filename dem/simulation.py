@@ -33,7 +33,6 @@ from dem.walls import Geometry, Wall
 # the Rayleigh time bounds the stable step: a larger step is refused, not warned about
 MAX_RAYLEIGH_FRACTION = 1.0
 _KW = _cl.MAX_WALL_CONTACTS
-_WSTATE_WIDTH = 24
 # bonds: parameter columns of the kernel (dem/kernels/bonds.py); the largest step allowed
 # is the estimated critical step of the bond springs (see Simulation.bond_critical_time_step)
 _BOND_NPAR = N_BOND_PARAMS
@@ -149,7 +148,7 @@ class Simulation:
         self._whroll = np.zeros((0, _KW, 3))
         self._wstart = np.zeros(1, np.int64)
         self._welem = np.zeros(0, np.int64)
-        self._wstate = np.zeros((0, _WSTATE_WIDTH))
+        self._wstate = np.zeros((0, _kw.WALL_STATE_WIDTH))
         self._wbuild = np.zeros((0, 4))
         self._wforce = np.zeros((0, 3))
         self._wtorque = np.zeros((0, 3))
@@ -581,8 +580,8 @@ class Simulation:
             raise DemInputError(f"wall {name!r} already exists")
         wall = Wall(self, len(self.walls), geometry, mat, name)
         self.walls.append(wall)
-        row = np.zeros((1, _WSTATE_WIDTH))
-        row[0, 3:12] = np.eye(3).ravel()
+        row = np.zeros((1, _kw.WALL_STATE_WIDTH))
+        row[0, _kw.WALL_ROT:_kw.WALL_ROT + 9] = np.eye(3).ravel()
         row[0, _kw.WALL_ACTIVE] = 1.0
         self._wstate = np.concatenate([self._wstate, row])
         self._wbuild = np.concatenate([self._wbuild, np.zeros((1, 4))])
@@ -623,7 +622,7 @@ class Simulation:
                 self._wvel_t[w.index, k] = t0
                 self._wvel_v[w.index, k] = v
             self._wnseg[w.index] = len(w.velocity_schedule)
-            self._wstate[w.index, 12:15] = w.rotation_point
+            self._wstate[w.index, _kw.WALL_ANCHOR:_kw.WALL_ANCHOR + 3] = w.rotation_point
         self._wremove = np.asarray([w.removal_time for w in self.walls], float)
         self._waxis = np.asarray([w.rotation_axis for w in self.walls], float).reshape(nw, 3)
         self._womega = np.asarray([w.angular_velocity for w in self.walls], float)
@@ -644,10 +643,22 @@ class Simulation:
                 best = min(best, float(rayleigh_time(self._rad[sel].min(), m)))
         return best
 
-    def set_time_step(self, fraction: float = 0.2, bond_fraction: float = BOND_STEP_FRACTION) -> float:
-        """Set the step to `fraction` of the Rayleigh time (0 < fraction <= 1) and, where
-        there are intact bonds, at most `bond_fraction` (0 < bond_fraction <= 1) of the bond
-        critical step (:meth:`bond_critical_time_step`); returns it (s)."""
+    def set_time_step(self, fraction: float | None = 0.2, bond_fraction: float = BOND_STEP_FRACTION,
+                      seconds: float | None = None) -> float:
+        """Set the time step, the one way to set it; returns it (s).
+
+        By default `fraction` of the Rayleigh time (0 < fraction <= 1) and, where there are
+        intact bonds, at most `bond_fraction` (0 < bond_fraction <= 1) of the bond critical
+        step (:meth:`bond_critical_time_step`).  `seconds` sets the step itself instead (it
+        must still be below both limits)."""
+        if seconds is not None:
+            dt = float(seconds)
+            if not (dt > 0 and math.isfinite(dt)):
+                raise DemInputError(f"time step seconds = {seconds!r} must be > 0 (s)")
+            self._dt = dt
+            if self.n_particles:
+                self._check_time_step()
+            return self._dt
         f = float(fraction)
         if not (0 < f <= MAX_RAYLEIGH_FRACTION):
             raise DemInputError(f"time step fraction {fraction!r} of the Rayleigh time must be in "
@@ -663,30 +674,22 @@ class Simulation:
 
     @property
     def time_step(self) -> float | None:
+        """The time step (s), None until set; set it with :meth:`set_time_step`."""
         return self._dt
-
-    @time_step.setter
-    def time_step(self, dt: float):
-        dt = float(dt)
-        if not (dt > 0 and math.isfinite(dt)):
-            raise DemInputError(f"time_step = {dt!r} must be > 0 (s)")
-        self._dt = dt
-        if self.n_particles:
-            self._check_time_step()
 
     def _check_time_step(self):
         tr = self.rayleigh_time()
         if self._dt > MAX_RAYLEIGH_FRACTION * tr:
             raise DemInputError(
                 f"time step {self._dt:.3g} s is above the stability limit: the Rayleigh time of the "
-                f"smallest element is {tr:.3g} s (use set_time_step(fraction=0.2) or a step "
-                f"<= {MAX_RAYLEIGH_FRACTION * tr:.3g} s)")
+                f"smallest element is {tr:.3g} s (use set_time_step(fraction=0.2), or "
+                f"set_time_step(seconds=...) with at most {MAX_RAYLEIGH_FRACTION * tr:.3g} s)")
         tb = self.bond_critical_time_step()
         if self._dt > tb:
             raise DemInputError(
                 f"time step {self._dt:.3g} s is above the critical step of the bonds, {tb:.3g} s "
                 f"(2 / omega_max of the bond springs; use set_time_step(), which takes at most "
-                f"{BOND_STEP_FRACTION:g} of it, or a step <= {tb:.3g} s)")
+                f"{BOND_STEP_FRACTION:g} of it, or set_time_step(seconds=...) with at most {tb:.3g} s)")
 
     # ------------------------------------------------------------------ running
     def _prepare(self):

@@ -365,7 +365,7 @@ class Wall:
     @property
     def displacement(self) -> np.ndarray:
         """Translation since time zero (m)."""
-        return self._sim._wstate[self.index, 0:3].copy()
+        return self._sim._wstate[self.index, kw.WALL_DISP:kw.WALL_DISP + 3].copy()
 
     @property
     def active(self) -> bool:

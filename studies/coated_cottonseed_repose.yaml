@@ -1,4 +1,4 @@
-# Study B's protocol (SPEC.md): coated cotton seed (Zhongmian-96A), seed box with funnel and
+# Study B's protocol (docs/sources.md): coated cotton seed (Zhongmian-96A), seed box with funnel and
 # disk; repose angle in the box and accumulation angle on the disk.
 #   calibrate check studies/coated_cottonseed_repose.yaml
 #   calibrate run studies/coated_cottonseed_repose.yaml --workers 2

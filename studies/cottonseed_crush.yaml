@@ -1,4 +1,4 @@
-# Study A's crush protocol (SPEC.md): a bonded 0.35 mm-element seed (fcc fill of the
+# Study A's crush protocol (docs/sources.md): a bonded 0.35 mm-element seed (fcc fill of the
 # 9.32 x 5.00 x 4.57 mm ellipsoid, 459 elements) compressed lying flat between steel plates at
 # 1 mm/s (the source's simulation speed); the force at 2 mm is the crushing force.
 #   calibrate check studies/cottonseed_crush.yaml

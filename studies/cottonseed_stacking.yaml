@@ -1,4 +1,4 @@
-# Study A's stacking protocol (SPEC.md): bare cotton seed (Xinluzao 84), cylinder lift.
+# Study A's stacking protocol (docs/sources.md): bare cotton seed (Xinluzao 84), cylinder lift.
 #   calibrate check studies/cottonseed_stacking.yaml
 #   calibrate run studies/cottonseed_stacking.yaml --workers 2
 # Plackett-Burman on the seed-seed contact parameters A, B, C (12 runs, 8 dummy columns),

@@ -289,7 +289,7 @@ def run(args) -> int:
     model = fit_surrogate(data, factors, responses, args.surrogate, rsm_model, args.seed,
                           where=f"file {args.data}: ")
     result = optimize(model, factors, responses, objectives, bounds, fixed, constraints,
-                      pop=args.pop, gen=args.gen, seed=args.seed, choose=choose,
+                      population=args.pop, generations=args.gen, seed=args.seed, compromise=choose,
                       weights=weights, tolerance=set_tol, units=_units(args.unit, responses))
     reach = _reachability(model, factors, responses, objectives, bounds, fixed, reach_tol,
                           data, args.seed)

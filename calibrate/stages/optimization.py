@@ -191,8 +191,8 @@ def run(ctx, op) -> None:
     fixed = {f: lo for f, (lo, hi) in box.items() if lo == hi}
     box = {f: b for f, b in box.items() if f not in fixed}
     out.optimization = optimize(out.surrogates[kind], fs, resp, objs, box, fixed=fixed,
-                                pop=op.population, gen=op.generations, seed=op.seed,
-                                choose=op.compromise, weights=op.weights,
+                                population=op.population, generations=op.generations, seed=op.seed,
+                                compromise=op.compromise, weights=op.weights,
                                 units=response_units(study))
     ch = out.optimization.chosen
     out.verified_points = [{f: float(ch[f]) for f in fs}]
@@ -310,8 +310,8 @@ def _extend(ctx, reach, objs, fs, resp, fixed, op, kind):
     box = {f: (ranges[f][0] - (alpha - 1) * (ranges[f][1] - ranges[f][0]) / 2,
                ranges[f][1] + (alpha - 1) * (ranges[f][1] - ranges[f][0]) / 2) for f in free}
     out.optimization = optimize(out.surrogates[kind], free, resp, objs, box,
-                                pop=op.population, gen=op.generations, seed=op.seed,
-                                choose=op.compromise, weights=op.weights,
+                                population=op.population, generations=op.generations, seed=op.seed,
+                                compromise=op.compromise, weights=op.weights,
                                 units=response_units(study))
     ch = out.optimization.chosen
     out.verified_points = [{f: float(ch[f]) for f in free}]

@@ -44,8 +44,8 @@ def constant_torque(hroll, k, nx, ny, nz, wix, wiy, wiz, wjx, wjy, wjz, ai, aj, 
     rotation, never reverse it.  The law is set-valued at w = 0, as Coulomb friction is at
     zero slip: applied explicitly with the direction w_i / |w_i| of the last force
     evaluation, the torque flips every step on a body at rest, which then rocks and, on a
-    slope, creeps (the quickstart's box slope still trickled seeds 4 s after the pull; with
-    this form it stopped).  While a body turns faster than one half step's resistance can
+    slope, creeps (a slope of seeds keeps trickling long after it should rest; with this
+    form it comes to rest).  While a body turns faster than one half step's resistance can
     stop, the result is the explicit law's.
     """
     f = mu_r * fn_el

@@ -27,7 +27,9 @@ from dem.contact.rolling import cdt as rolling_law  # slot: rolling
 from dem.kernels.bodies import body_aos, body_chunks, body_soa, body_update
 from dem.kernels.bonds import bond_forces
 from dem.kernels.neighbours import balanced_chunks, build_pair_list, build_wall_list, carry_history
-from dem.kernels.walls import WALL_ACTIVE, closest_point, to_wall_frame
+from dem.kernels.walls import (WALL_ACTIVE, WALL_ANCHOR, WALL_ANGLE, WALL_DISP, WALL_OMEGA,
+                               WALL_ROT, WALL_ROTATED, WALL_VEL, closest_point,
+                               rotate_to_world, to_wall_frame)
 
 # columns of the per-pair-of-materials table
 E_EFF, G_EFF, BETA, MU, MU_R, DAMP_N, DAMP_T, ETA_R, L_R = 0, 1, 2, 3, 4, 5, 6, 7, 8
@@ -83,11 +85,9 @@ def pair_forces(pos, vel, omg, rad, mass, mat, start, nbr, hist, hroll, chunks, 
     Two passes per chunk: a branch-free sweep of the Verlet list that writes the indices of
     the touching pairs into cidx/crow (half of the list entries touch, at random, so a
     branch on it would be mispredicted every other entry), then the contact laws in one
-    flat loop over the touching pairs (measured faster than a loop per row, whose short
-    random trip counts cost more than they save).  cidx, crow (M,) int32 and cgeo (M, 4)
-    (the sweep's dx, dy, dz, d^2, reused by the contact laws) are scratch.  (Recomputing
-    the geometry in the contact loop instead of cgeo, and a per-entry "touched" byte
-    instead of reading the history for stale contacts, both measured slower.)  roff (N, 3):
+    flat loop over the touching pairs (a loop per row pays for its short random trip
+    counts).  cidx, crow (M,) int32 and cgeo (M, 4) (the sweep's dx, dy, dz, d^2, reused by
+    the contact laws) are scratch.  roff (N, 3):
     each sphere's offset from its clump's centre of mass (zero for a free sphere), for the
     lever of rolling friction.  dirty (T, N / 2**BLOCK_SHIFT + 1) uint8: chunk c sets
     dirty[c, i >> BLOCK_SHIFT] for every particle i it writes (cleared here first: the
@@ -263,18 +263,16 @@ def particle_update(mode, pos, vel, omg, rad, mass, inertia, mat, force, torque,
                                                                    px, py, pz)
                 if dist >= ri or ncand >= cand.shape[1]:
                     continue
-                if wstate[w, 22] != 0.0:      # back to the world frame
-                    ax, ay, az = wstate[w, 12], wstate[w, 13], wstate[w, 14]
-                    qx, qy, qz = qx - ax, qy - ay, qz - az
-                    qx, qy, qz = (wstate[w, 3] * qx + wstate[w, 4] * qy + wstate[w, 5] * qz + ax,
-                                  wstate[w, 6] * qx + wstate[w, 7] * qy + wstate[w, 8] * qz + ay,
-                                  wstate[w, 9] * qx + wstate[w, 10] * qy + wstate[w, 11] * qz + az)
-                    nx, ny, nz = (wstate[w, 3] * nx + wstate[w, 4] * ny + wstate[w, 5] * nz,
-                                  wstate[w, 6] * nx + wstate[w, 7] * ny + wstate[w, 8] * nz,
-                                  wstate[w, 9] * nx + wstate[w, 10] * ny + wstate[w, 11] * nz)
-                qx += wstate[w, 0]
-                qy += wstate[w, 1]
-                qz += wstate[w, 2]
+                if wstate[w, WALL_ROTATED] != 0.0:      # back to the world frame
+                    ax = wstate[w, WALL_ANCHOR]
+                    ay = wstate[w, WALL_ANCHOR + 1]
+                    az = wstate[w, WALL_ANCHOR + 2]
+                    qx, qy, qz = rotate_to_world(wstate, w, qx - ax, qy - ay, qz - az)
+                    qx, qy, qz = qx + ax, qy + ay, qz + az
+                    nx, ny, nz = rotate_to_world(wstate, w, nx, ny, nz)
+                qx += wstate[w, WALL_DISP]
+                qy += wstate[w, WALL_DISP + 1]
+                qz += wstate[w, WALL_DISP + 2]
                 ce[ncand, 0] = e
                 ce[ncand, 1] = 1 if edge else 0
                 ce[ncand, 2] = 1        # kept
@@ -336,13 +334,15 @@ def particle_update(mode, pos, vel, omg, rad, mass, inertia, mat, force, torque,
                 pm = mat[i]
                 pw = wmat[w]
                 # wall velocity at the contact point (translation + rotation about its axis)
-                rx = qx - wstate[w, 12] - wstate[w, 0]
-                ry = qy - wstate[w, 13] - wstate[w, 1]
-                rz = qz - wstate[w, 14] - wstate[w, 2]
-                owx, owy, owz = wstate[w, 15], wstate[w, 16], wstate[w, 17]
-                vwx = wstate[w, 18] + owy * rz - owz * ry
-                vwy = wstate[w, 19] + owz * rx - owx * rz
-                vwz = wstate[w, 20] + owx * ry - owy * rx
+                rx = qx - wstate[w, WALL_ANCHOR] - wstate[w, WALL_DISP]
+                ry = qy - wstate[w, WALL_ANCHOR + 1] - wstate[w, WALL_DISP + 1]
+                rz = qz - wstate[w, WALL_ANCHOR + 2] - wstate[w, WALL_DISP + 2]
+                owx = wstate[w, WALL_OMEGA]
+                owy = wstate[w, WALL_OMEGA + 1]
+                owz = wstate[w, WALL_OMEGA + 2]
+                vwx = wstate[w, WALL_VEL] + owy * rz - owz * ry
+                vwy = wstate[w, WALL_VEL + 1] + owz * rx - owx * rz
+                vwz = wstate[w, WALL_VEL + 2] + owx * ry - owy * rx
                 vx = vel[i, 0] - dist * (omg[i, 1] * nz - omg[i, 2] * ny) - vwx
                 vy = vel[i, 1] - dist * (omg[i, 2] * nx - omg[i, 0] * nz) - vwy
                 vz = vel[i, 2] - dist * (omg[i, 0] * ny - omg[i, 1] * nx) - vwz
@@ -478,34 +478,34 @@ def update_walls(t, dt, wstate, vel_t, vel_v, nseg, remove_t, axis_dir, omega):
         vx, vy, vz = 0.0, 0.0, 0.0
         if nseg[w] > 0 and vel_t[w, 0] <= tm:
             vx, vy, vz = vel_v[w, s, 0], vel_v[w, s, 1], vel_v[w, s, 2]
-        wstate[w, 18] = vx
-        wstate[w, 19] = vy
-        wstate[w, 20] = vz
-        wstate[w, 0] += vx * dt
-        wstate[w, 1] += vy * dt
-        wstate[w, 2] += vz * dt
+        wstate[w, WALL_VEL] = vx
+        wstate[w, WALL_VEL + 1] = vy
+        wstate[w, WALL_VEL + 2] = vz
+        wstate[w, WALL_DISP] += vx * dt
+        wstate[w, WALL_DISP + 1] += vy * dt
+        wstate[w, WALL_DISP + 2] += vz * dt
         wstate[w, WALL_ACTIVE] = 1.0 if t + dt < remove_t[w] else 0.0
         if omega[w] != 0.0:
-            theta = wstate[w, 23] + omega[w] * dt
-            wstate[w, 23] = theta
+            theta = wstate[w, WALL_ANGLE] + omega[w] * dt
+            wstate[w, WALL_ANGLE] = theta
             ux, uy, uz = axis_dir[w, 0], axis_dir[w, 1], axis_dir[w, 2]
             cs = math.cos(theta)
             sn = math.sin(theta)
             oc = 1.0 - cs
             # Rodrigues' rotation matrix, row-major
-            wstate[w, 3] = cs + ux * ux * oc
-            wstate[w, 4] = ux * uy * oc - uz * sn
-            wstate[w, 5] = ux * uz * oc + uy * sn
-            wstate[w, 6] = uy * ux * oc + uz * sn
-            wstate[w, 7] = cs + uy * uy * oc
-            wstate[w, 8] = uy * uz * oc - ux * sn
-            wstate[w, 9] = uz * ux * oc - uy * sn
-            wstate[w, 10] = uz * uy * oc + ux * sn
-            wstate[w, 11] = cs + uz * uz * oc
-            wstate[w, 15] = omega[w] * ux
-            wstate[w, 16] = omega[w] * uy
-            wstate[w, 17] = omega[w] * uz
-            wstate[w, 22] = 1.0
+            wstate[w, WALL_ROT] = cs + ux * ux * oc
+            wstate[w, WALL_ROT + 1] = ux * uy * oc - uz * sn
+            wstate[w, WALL_ROT + 2] = ux * uz * oc + uy * sn
+            wstate[w, WALL_ROT + 3] = uy * ux * oc + uz * sn
+            wstate[w, WALL_ROT + 4] = cs + uy * uy * oc
+            wstate[w, WALL_ROT + 5] = uy * uz * oc - ux * sn
+            wstate[w, WALL_ROT + 6] = uz * ux * oc - uy * sn
+            wstate[w, WALL_ROT + 7] = uz * uy * oc + ux * sn
+            wstate[w, WALL_ROT + 8] = cs + uz * uz * oc
+            wstate[w, WALL_OMEGA] = omega[w] * ux
+            wstate[w, WALL_OMEGA + 1] = omega[w] * uy
+            wstate[w, WALL_OMEGA + 2] = omega[w] * uz
+            wstate[w, WALL_ROTATED] = 1.0
 
 
 @njit(cache=True, error_model="numpy")
@@ -513,10 +513,11 @@ def _wall_shift(wstate, wbuild, extent):
     """Largest displacement of any wall surface point since the last list build (m)."""
     m = 0.0
     for w in range(wstate.shape[0]):
-        dx = wstate[w, 0] - wbuild[w, 0]
-        dy = wstate[w, 1] - wbuild[w, 1]
-        dz = wstate[w, 2] - wbuild[w, 2]
-        d = math.sqrt(dx * dx + dy * dy + dz * dz) + abs(wstate[w, 23] - wbuild[w, 3]) * extent[w]
+        dx = wstate[w, WALL_DISP] - wbuild[w, 0]
+        dy = wstate[w, WALL_DISP + 1] - wbuild[w, 1]
+        dz = wstate[w, WALL_DISP + 2] - wbuild[w, 2]
+        turn = abs(wstate[w, WALL_ANGLE] - wbuild[w, 3])
+        d = math.sqrt(dx * dx + dy * dy + dz * dz) + turn * extent[w]
         if d > m:
             m = d
     return m
@@ -617,10 +618,10 @@ def advance(nsteps, t, dt, forces_valid, gravity, skin, pos, vel, omg, rad, mass
             wstart, welem = build_wall_list(pos, rad, skin, etype, eparam, ewall, wstate)
             pos_build[:, :] = pos
             for w in range(nw):
-                wbuild[w, 0] = wstate[w, 0]
-                wbuild[w, 1] = wstate[w, 1]
-                wbuild[w, 2] = wstate[w, 2]
-                wbuild[w, 3] = wstate[w, 23]
+                wbuild[w, 0] = wstate[w, WALL_DISP]
+                wbuild[w, 1] = wstate[w, WALL_DISP + 1]
+                wbuild[w, 2] = wstate[w, WALL_DISP + 2]
+                wbuild[w, 3] = wstate[w, WALL_ANGLE]
             maxdisp[:] = 0.0
             bmaxdisp[:] = 0.0
             chunks = _work_chunks(pos, rad, start, nbr, wstart, nthreads)

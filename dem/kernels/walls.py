@@ -27,10 +27,16 @@ CONE = 3
 DISK = 4
 TRIANGLE = 5
 N_PARAMS = 16
-# the wall-state row of each wall (Simulation._wstate, 24 columns): 0:3 translation, 3:12
-# rotation matrix, 12:15 rotation anchor, 15:18 angular velocity, 18:21 velocity (rad/s,
-# m/s), and this column: 1.0 while the wall is in the simulation, 0.0 after its removal time
-WALL_ACTIVE = 21
+# the columns of a wall's wall-state row (Simulation._wstate, WALL_STATE_WIDTH columns)
+WALL_DISP = 0       # 0:3 translation since time zero (m)
+WALL_ROT = 3        # 3:12 rotation matrix since time zero, row-major
+WALL_ANCHOR = 12    # 12:15 the point the wall rotates about, at time zero (m)
+WALL_OMEGA = 15     # 15:18 angular velocity (rad/s)
+WALL_VEL = 18       # 18:21 velocity (m/s)
+WALL_ACTIVE = 21    # 1.0 while the wall is in the simulation, 0.0 after its removal time
+WALL_ROTATED = 22   # 1.0 once the wall has turned (the rotation matrix is not the identity)
+WALL_ANGLE = 23     # angle turned since time zero (rad)
+WALL_STATE_WIDTH = 24
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -229,16 +235,26 @@ def element_boxes(etype, eparam):
 @njit(cache=True, error_model="numpy", inline="always")
 def to_wall_frame(wstate, w, px, py, pz):
     """World point -> the wall's reference frame (undo its translation and rotation)."""
-    ax, ay, az = wstate[w, 12], wstate[w, 13], wstate[w, 14]
-    x = px - wstate[w, 0] - ax
-    y = py - wstate[w, 1] - ay
-    z = pz - wstate[w, 2] - az
-    if wstate[w, 22] == 0.0:
+    ax, ay, az = wstate[w, WALL_ANCHOR], wstate[w, WALL_ANCHOR + 1], wstate[w, WALL_ANCHOR + 2]
+    x = px - wstate[w, WALL_DISP] - ax
+    y = py - wstate[w, WALL_DISP + 1] - ay
+    z = pz - wstate[w, WALL_DISP + 2] - az
+    if wstate[w, WALL_ROTATED] == 0.0:
         return x + ax, y + ay, z + az
-    # R^T (p - a - disp) + a, with R stored row-major in wstate[w, 3:12]
-    return (wstate[w, 3] * x + wstate[w, 6] * y + wstate[w, 9] * z + ax,
-            wstate[w, 4] * x + wstate[w, 7] * y + wstate[w, 10] * z + ay,
-            wstate[w, 5] * x + wstate[w, 8] * y + wstate[w, 11] * z + az)
+    # R^T (p - a - disp) + a
+    r = WALL_ROT
+    return (wstate[w, r] * x + wstate[w, r + 3] * y + wstate[w, r + 6] * z + ax,
+            wstate[w, r + 1] * x + wstate[w, r + 4] * y + wstate[w, r + 7] * z + ay,
+            wstate[w, r + 2] * x + wstate[w, r + 5] * y + wstate[w, r + 8] * z + az)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def rotate_to_world(wstate, w, x, y, z):
+    """A vector of the wall's reference frame turned into the world frame: R v."""
+    r = WALL_ROT
+    return (wstate[w, r] * x + wstate[w, r + 1] * y + wstate[w, r + 2] * z,
+            wstate[w, r + 3] * x + wstate[w, r + 4] * y + wstate[w, r + 5] * z,
+            wstate[w, r + 6] * x + wstate[w, r + 7] * y + wstate[w, r + 8] * z)
 
 
 @njit(cache=True, error_model="numpy")

@@ -215,10 +215,10 @@ DEFAULTS: dict[str, float] = {k: SETTINGS[k].default for k in _BONDS + _SEED}
 
 PRESETS: dict[str, dict] = {
     "full": {},
-    # mass scaling, the usual quasi-static speed-up: at full resolution and 1 mm/s the run is
-    # about 8 times shorter and the force at 2 mm moves by 0.002 % (kinetic energy / platen
-    # work 4e-6; benchmarks/bench_crush.py, docs/performance.md); studies/cottonseed_crush.yaml
-    # runs so
+    # mass scaling, the usual quasi-static speed-up: the run is several times shorter while the
+    # kinetic energy stays a negligible share of the platen's work, so the force at 2 mm does
+    # not move (the check: benchmarks/bench_crush.py, docs/performance.md);
+    # studies/cottonseed_crush.yaml runs so
     "reduced": {"density_scaling": 100.0},
 }
 
@@ -244,9 +244,8 @@ class CompressionTest(SettingsMixin):
     final_displacement: platen travel at the end (m), >= crush_displacement.
     time_step_fraction: step as a fraction of the Rayleigh time, (0, 1]; the step is also
         at most bond_step_fraction (0, 1] (default 0.8) of the estimated critical step of the
-        bonds and of the contacts at the overlaps reached (the estimate is conservative:
-        measured stable at 1.0 and 1.1 times it, unstable at 1.3; the force at 2 mm is the
-        same to 0.01 % at 0.5, 0.8 and 1.0).
+        bonds and of the contacts at the overlaps reached (the estimate is conservative, and
+        below it the force at 2 mm does not depend on the fraction: docs/engine.md, bonds).
     bond_damping: viscous damping ratio of the bond springs, [0, 1] (0 = SPEC's elastic law).
     seed_real_density (kg/m^3), seed_volume (m^3 or None = the shape's): density
         compensation; the elements get rho V / (n 4/3 pi r^3) unless the parameter
@@ -454,7 +453,7 @@ class CompressionTest(SettingsMixin):
             if d_now >= next_check - 1e-15:
                 new_dt = stab.step(d_now)
                 if new_dt < sim.time_step:
-                    sim.time_step = new_dt
+                    sim.set_time_step(seconds=new_dt)
                 next_check = d_now + check_travel
             dt = sim.time_step
             # about 25 samples per curve interval, at most every 200 steps

@@ -93,7 +93,7 @@ SETTINGS: dict[str, Setting] = {
 }
 
 # the quickstart's fidelity: fewer spheres per seed, half the mass, a ten times softer seed
-# (time step x 3.2); each run under 20 s on the 2-core machine (see benchmarks/bench_labtests.py)
+# (time step x 3.2): seconds a run where full scale takes minutes (docs/performance.md)
 PRESETS: dict[str, dict] = {
     "full": {},
     "reduced": {"n_spheres": 3, "mass_scale": 0.5, "shear_modulus_scale": 0.1,

@@ -193,10 +193,10 @@ class DropTest(SettingsMixin):
         clearance = 4.0 * v_impact * dt_flight
         if h0 > clearance:
             n = int(math.sqrt(2.0 * (h0 - clearance) / g) / dt_flight)
-            sim.time_step = dt_flight
+            sim.set_time_step(seconds=dt_flight)
             sim.run_steps(n)
             steps += n
-        sim.time_step = dt_fine
+        sim.set_time_step(seconds=dt_fine)
 
         # 2. approach and contact at the fine step, in chunks of about 1/40 of the Hertz
         #    contact duration (Johnson 1985: t_c = 2.94 delta_max / v), until lift-off; the
@@ -235,7 +235,7 @@ class DropTest(SettingsMixin):
         # 3. the rise, in whole steps that end at the apex (velocity Verlet is exact here)
         t_apex = v_rebound / g
         n = max(1, int(math.ceil(t_apex / dt_flight)))
-        sim.time_step = t_apex / n
+        sim.set_time_step(seconds=t_apex / n)
         sim.run_steps(n)
         steps += n
         h = float(sim.positions[0, 2]) - r

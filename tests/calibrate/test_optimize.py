@@ -61,7 +61,7 @@ def test_study_a_target_met_along_the_whole_curve(angle_model):
 
 def test_study_a_unreachable_target_gives_the_nearest_set(angle_model):
     r = optimize(angle_model, ["A", "B", "F"], ["angle"], [target("angle", 40.0)],
-                 {"A": (0.2, 0.25), "B": (0.35, 0.4)}, fixed={"F": 5e6}, pop=40, gen=60,
+                 {"A": (0.2, 0.25), "B": (0.35, 0.4)}, fixed={"F": 5e6}, population=40, generations=60,
                  seed=0, tolerance=1e-3)
     assert any("not met within" in w for w in r.warnings)
     top = angle_model.predict(pd.DataFrame([[0.25, 0.4, 5e6]], columns=list("ABF")))[0, 0]
@@ -70,9 +70,9 @@ def test_study_a_unreachable_target_gives_the_nearest_set(angle_model):
 
 
 def test_seeded_runs_repeat_and_seeds_differ(angle_model):
-    a = _study_a(angle_model, pop=30, gen=40, seed=5)
-    b = _study_a(angle_model, pop=30, gen=40, seed=5)
-    c = _study_a(angle_model, pop=30, gen=40, seed=6)
+    a = _study_a(angle_model, population=30, generations=40, seed=5)
+    b = _study_a(angle_model, population=30, generations=40, seed=5)
+    c = _study_a(angle_model, population=30, generations=40, seed=6)
     pd.testing.assert_frame_equal(a.pareto, b.pareto)
     assert not (len(a.pareto) == len(c.pareto) and np.allclose(a.pareto, c.pareto))
 
@@ -92,7 +92,7 @@ def test_zdt1_front_reached():
     m = ZDT1()
     names = [f"x{i}" for i in range(30)]
     r = optimize(m, names, ["f1", "f2"], [minimize("f1"), minimize("f2")],
-                 {f: (0.0, 1.0) for f in names}, pop=100, gen=200, seed=1)
+                 {f: (0.0, 1.0) for f in names}, population=100, generations=200, seed=1)
     F = r.pareto[["f1", "f2"]].to_numpy()
     assert len(F) >= 90
     igd = IGD(m.problem.pareto_front())(F)
@@ -129,7 +129,7 @@ def _segment_t(P):
 
 def test_quadratic_pareto_set_is_the_segment(segment_model):
     r = optimize(segment_model, ["x", "y"], ["f1", "f2"], [minimize("f1"), minimize("f2")],
-                 {"x": (0.0, 1.0), "y": (0.0, 1.0)}, pop=60, gen=150, seed=2)
+                 {"x": (0.0, 1.0), "y": (0.0, 1.0)}, population=60, generations=150, seed=2)
     t, off = _segment_t(r.pareto)
     # the front within IGD 0.01 of the true one (objective units, D^2 = 0.65); in the unit
     # square the set lies along the segment: the objectives change only to second order
@@ -145,8 +145,8 @@ def test_quadratic_pareto_set_is_the_segment(segment_model):
     assert np.allclose(mins["f2"][["x", "y"]], B_PT, atol=0.02)
     # the pseudo-weights rule leans to the heavier objective
     w = optimize(segment_model, ["x", "y"], ["f1", "f2"], [minimize("f1"), minimize("f2")],
-                 {"x": (0.0, 1.0), "y": (0.0, 1.0)}, pop=60, gen=150, seed=2,
-                 choose="weights", weights={"f1": 0.9, "f2": 0.1})
+                 {"x": (0.0, 1.0), "y": (0.0, 1.0)}, population=60, generations=150, seed=2,
+                 compromise="weights", weights={"f1": 0.9, "f2": 0.1})
     tw, _ = _segment_t(w.pareto.iloc[[w.chosen_index]])
     assert tw[0] < 0.3
 
@@ -155,7 +155,7 @@ def test_constraint_cuts_the_front(segment_model):
     bound = 0.25 * ((B_PT - A_PT) ** 2).sum()  # f1 <= bound: t <= 0.5
     r = optimize(segment_model, ["x", "y"], ["f1", "f2"], [minimize("f1"), minimize("f2")],
                  {"x": (0.0, 1.0), "y": (0.0, 1.0)}, constraints=[Constraint.parse(f"f1<={bound}")],
-                 pop=60, gen=150, seed=2)
+                 population=60, generations=150, seed=2)
     t, off = _segment_t(r.pareto)
     assert (r.pareto["f1"] <= bound + 1e-12).all()
     assert np.median(off) < 0.02 and off.max() < 0.1
@@ -165,21 +165,21 @@ def test_constraint_cuts_the_front(segment_model):
     with pytest.raises(UserError, match="no point in the bounds meets the constraints"):
         optimize(segment_model, ["x", "y"], ["f1", "f2"], [minimize("f1"), minimize("f2")],
                  {"x": (0.0, 1.0), "y": (0.0, 1.0)}, constraints=[Constraint("f1", "<=", -1.0)],
-                 pop=20, gen=10, seed=2)
+                 population=20, generations=10, seed=2)
 
 
 def test_one_objective_minimum_set_and_maximize(segment_model):
     """Minimising f1 alone: the optimum is the point a; every point of the set lies in the
     disc |x - a|^2 <= tolerance around it."""
     r = optimize(segment_model, ["x", "y"], ["f1", "f2"], [minimize("f1")],
-                 {"x": (0.0, 1.0), "y": (0.0, 1.0)}, pop=40, gen=80, seed=0, tolerance=1e-3)
+                 {"x": (0.0, 1.0), "y": (0.0, 1.0)}, population=40, generations=80, seed=0, tolerance=1e-3)
     d = np.linalg.norm(r.pareto[["x", "y"]].to_numpy() - A_PT, axis=1)
     assert r.best < 1e-6 and d.max() <= np.sqrt(1e-3 + 1e-6) and len(r.pareto) >= 30
     assert (r.pareto["f1"] <= r.best + 1e-3).all()
     assert np.linalg.norm(r.chosen[["x", "y"]].to_numpy(float) - A_PT) < 0.005
     # maximising f2 on the box: the corner farthest from b, (0, 0)
     m = optimize(segment_model, ["x", "y"], ["f1", "f2"], [maximize("f2")],
-                 {"x": (0.0, 1.0), "y": (0.0, 1.0)}, pop=40, gen=80, seed=0, tolerance=1e-3)
+                 {"x": (0.0, 1.0), "y": (0.0, 1.0)}, population=40, generations=80, seed=0, tolerance=1e-3)
     assert np.allclose(m.chosen[["x", "y"]].to_numpy(float), [0.0, 0.0], atol=1e-3)
     assert m.minima["f2"]["objective:f2"] == m.pareto["f2"].max()
 
@@ -228,7 +228,7 @@ def test_gp_surrogate_reports_sd_at_pareto_points(tmp_path):
                                                       df[["repose", "accumulation"]].to_numpy())
     r = optimize(gp, ["X7", "X8"], ["repose", "accumulation"],
                  [target("repose", 34.70), target("accumulation", 29.05)],
-                 {"X7": (0.1, 0.3), "X8": (0.01, 0.09)}, pop=40, gen=60, seed=3)
+                 {"X7": (0.1, 0.3), "X8": (0.01, 0.09)}, population=40, generations=60, seed=3)
     P = r.pareto
     assert {"sd:repose", "sd:accumulation"} <= set(P.columns) and r.has_std
     mean, sd = gp.predict(P[["X7", "X8"]], return_std=True)
@@ -263,7 +263,7 @@ def test_objectives_and_bad_arguments(angle_model):
         ({"A": (0.2, 0.25), "B": (0.35, 0.4), "G": (0, 1)}, {"F": 5e6}, "'G' is not a factor"),
     ]:
         with pytest.raises(UserError, match=msg):
-            optimize(angle_model, bounds=bounds, fixed=fixed, pop=10, gen=2, **base)
+            optimize(angle_model, bounds=bounds, fixed=fixed, population=10, generations=2, **base)
     with pytest.raises(UserError, match="knee rule"):
         optimize(angle_model, bounds={"A": (0.2, 0.25), "B": (0.35, 0.4)}, fixed={"F": 5e6},
-                 choose="knee", pop=10, gen=2, **base)
+                 compromise="knee", population=10, generations=2, **base)

@@ -56,7 +56,7 @@ def test_tension_breaks_at_critical_normal_stress_and_slope_is_sn_a():
     sn, sigma_c = 1.0e9, 1.0e6   # break at an extension of sigma_c / S_n = 1 mm
     sim, d0 = _pair(velocities=[[-v / 2, 0, 0], [v / 2, 0, 0]], normal_stiffness=sn,
                     normal_strength=sigma_c)
-    sim.time_step = 1.0e-6
+    sim.set_time_step(seconds=1.0e-6)
     # extension from the positions, force from the sphere's total load (not the bond state)
     rows = _run_until_broken(sim, 20, 30000, lambda s: (s.positions[1, 0] - s.positions[0, 0] - d0,
                                                         -s.forces[1, 0], s.velocities[1, 0]))
@@ -79,7 +79,7 @@ def test_shear_breaks_at_critical_shear_stress():
     st, tau_c = 1.0e9, 1.0e5      # break at a shear displacement of 0.1 mm (3 deg of turn)
     sim, d0 = _pair(velocities=[[0, 0, 0], [0, v, 0]], shear_stiffness=st, shear_strength=tau_c,
                     normal_strength=1.0e9)
-    sim.time_step = 1.0e-6
+    sim.set_time_step(seconds=1.0e-6)
     rows = _run_until_broken(sim, 20, 30000, lambda s: np.linalg.norm(s.bonds["shear_force"][0]))
     assert sim.n_bonds == 0 and sim.bonds["state"][0] == 2          # broken in shear
     assert sim.bonds["broken_at"][0] == pytest.approx(tau_c / (st * v), rel=0.01)
@@ -99,7 +99,7 @@ def test_moments_break_at_critical_stress(mode):
         dict(normal_strength=1e12, shear_strength=crit)
     sim, _ = _pair(omegas=[-0.5 * w * axis, 0.5 * w * axis], normal_stiffness=sn,
                    shear_stiffness=st, **bond)
-    sim.time_step = 1.0e-6
+    sim.set_time_step(seconds=1.0e-6)
     _run_until_broken(sim, 20, 30000, lambda s: 0.0)
     angle = crit / ((sn if mode == "bending" else st) * R)
     assert sim.bonds["broken_at"][0] == pytest.approx(angle / w, rel=0.01)
@@ -115,7 +115,7 @@ def test_bond_acts_beside_the_hertz_contact_which_remains_after_breakage():
     sn = 1.0e9
     sim, d0 = _pair(velocities=[[0, 0, 0], [-v, 0, 0]], d0=2 * R - delta0, normal_stiffness=sn,
                     restitution=1.0, friction=0.0, shear_strength=1.0e4)
-    sim.time_step = 1.0e-6
+    sim.set_time_step(seconds=1.0e-6)
     e_star = 2.0e7 * 1.3 / (2 * (1 - 0.3 ** 2))
     for n in (1, 999):
         sim.run_steps(n)
@@ -214,7 +214,7 @@ def _oscillating_pair(motion, fraction, periods):
         vel = [[-v / 2, -0.025, 0], [v / 2, 0.025, 0.01]]
         omg = [[0, 0, 300.0], [150.0, -200.0, 0]]
     sim, d0 = _pair(velocities=vel, omegas=omg, density=rho, shear_stiffness=0.6e9)
-    sim.time_step = fraction * sim.bond_critical_time_step()
+    sim.set_time_step(seconds=fraction * sim.bond_critical_time_step())
     e0 = sim.kinetic_energy() + sim.bond_energy()
     n = int(periods * 2 * math.pi / w / sim.time_step)
     es, fn, gap = [], [], []
@@ -255,7 +255,7 @@ def test_bond_damping_is_a_damped_oscillator():
     damped oscillator: x = v0/w_d exp(-zeta w t) sin(w_d t), energy mu xdot^2/2 + k x^2/2."""
     rho, zeta, v0 = 1000.0, 0.1, 0.4
     sim, _ = _pair(velocities=[[-v0 / 2, 0, 0], [v0 / 2, 0, 0]], density=rho, damping=zeta)
-    sim.time_step = 0.01 * sim.bond_critical_time_step()
+    sim.set_time_step(seconds=0.01 * sim.bond_critical_time_step())
     m = rho * 4 / 3 * math.pi * R ** 3
     mu, k = m / 2, 1e9 * AREA
     w = math.sqrt(k / mu)
@@ -277,7 +277,7 @@ def test_time_step_check_includes_the_bonds():
     dt = sim.set_time_step(0.2)
     assert dt <= 0.5 * tc * (1 + 1e-12)
     with pytest.raises(dem.DemInputError, match="critical step of the bonds"):
-        sim.time_step = 1.01 * tc
+        sim.set_time_step(seconds=1.01 * tc)
     # the estimate tracks the stiffness: four times stiffer, half the step
     sim2, _ = _pair(density=1000.0, normal_stiffness=4e9, shear_stiffness=4e9)
     assert sim2.bond_critical_time_step() == pytest.approx(0.5 * tc, rel=1e-9)

@@ -13,7 +13,7 @@ import pytest
 import dem
 from dem.templates import SeedTemplate, union_mass_properties
 
-L, W, T = 9.32e-3, 5.00e-3, 4.57e-3        # Study A's seed axes (SPEC.md)
+L, W, T = 9.32e-3, 5.00e-3, 4.57e-3        # Study A's seed axes (docs/sources.md)
 
 
 def voxel_mass_properties(c, r, density, h):
@@ -99,7 +99,7 @@ def test_one_sphere_clump_moves_exactly_like_a_sphere():
         else:
             sim.add_clumps(SeedTemplate([[0, 0, 0]], [r]), m, positions=p, velocities=v,
                            angular_velocities=w)
-        sim.time_step = 2e-6
+        sim.set_time_step(seconds=2e-6)
         sim.run_steps(30000)
         out.append((sim.positions[0], sim.velocities[0], sim.angular_velocities[0]))
     for a, b in zip(*out):
@@ -111,7 +111,7 @@ def _free_body(w, steps=100_000):
     t = SeedTemplate.ellipsoid(L, W, T, 5)
     sim.add_clumps(t, m, positions=[[0, 0, 0]], angular_velocities=[w],
                    orientations=[[0.9, 0.1, 0.3, 0.2]])
-    sim.time_step = 2e-5
+    sim.set_time_step(seconds=2e-5)
     return sim
 
 
@@ -139,7 +139,7 @@ def test_fast_spin_takes_the_exact_rotation_and_keeps_its_invariants():
     sim.add_clumps(t, m, positions=[[0, 0, 0], [0.1, 0, 0]],
                    angular_velocities=[[25000.0, 15000.0, -6000.0], [40.0, 25.0, -10.0]],
                    orientations=[[0.9, 0.1, 0.3, 0.2], [0.9, 0.1, 0.3, 0.2]])
-    sim.time_step = 2e-5
+    sim.set_time_step(seconds=2e-5)
     w = np.linalg.norm(sim.clump_angular_velocities, axis=1)
     assert w[0] * 2e-5 > 0.4 and w[1] * 2e-5 < 1e-3
     # where it has turned to after 10 steps (about 5 rad): as with a 100 times finer step
@@ -147,7 +147,7 @@ def test_fast_spin_takes_the_exact_rotation_and_keeps_its_invariants():
     fine.add_clumps(t, m2, positions=[[0, 0, 0]],
                     angular_velocities=[sim.clump_angular_velocities[0]],
                     orientations=[[0.9, 0.1, 0.3, 0.2]])
-    fine.time_step = 2e-7
+    fine.set_time_step(seconds=2e-7)
     fine.run_steps(1000)
     q0 = sim.clump_orientations[0].copy()
     sim.run_steps(10)
@@ -189,7 +189,7 @@ def test_only_the_intermediate_axis_is_unstable(axis, flips):
     wb = np.full(3, 1e-3 * 50.0)
     wb[axis] = 50.0
     sim.clump_angular_velocities = [R @ wb]
-    sim.time_step = 1e-5
+    sim.set_time_step(seconds=1e-5)
     signs = []
     for _ in range(100):
         sim.run_steps(1000)
@@ -203,7 +203,7 @@ def test_two_sphere_clump_dropped_flat_rebounds_with_input_restitution():
     sim.add_wall(dem.Plane(point=(0, 0, 0), normal=(0, 0, 1)), m)
     t = SeedTemplate([[-1.5e-3, 0, 0], [1.5e-3, 0, 0]], [r, r])
     sim.add_clumps(t, m, positions=[[0, 0, r + 1e-5]], velocities=[[0, 0, -v]])
-    sim.time_step = 1e-7
+    sim.set_time_step(seconds=1e-7)
     for _ in range(400):
         sim.run_steps(100)
         if sim.clump_positions[0, 2] > r + 2e-5:
@@ -224,7 +224,7 @@ def test_clump_dropped_on_its_tip_turns_the_right_way():
     q = [math.cos(th / 2), 0.0, math.sin(th / 2), 0.0]      # +x end turned down (about +y)
     z0 = 3e-3 * math.sin(th) + r + 1e-5
     sim.add_clumps(t, m, positions=[[0, 0, z0]], orientations=[q], velocities=[[0, 0, -0.5]])
-    sim.time_step = 1e-7
+    sim.set_time_step(seconds=1e-7)
     assert sim.positions[2, 2] < sim.positions[0, 2]          # the +x member is the low one
     sim.run_steps(3000)
     w = sim.clump_angular_velocities[0]

@@ -194,9 +194,13 @@ def test_time_step_limit_is_an_error():
     sim = _box_of_spheres()
     tr = sim.rayleigh_time()
     with pytest.raises(dem.DemInputError, match="stability limit"):
-        sim.time_step = 1.5 * tr
+        sim.set_time_step(seconds=1.5 * tr)
     with pytest.raises(dem.DemInputError, match="fraction"):
         sim.set_time_step(fraction=1.5)
+    with pytest.raises(dem.DemInputError, match="seconds"):
+        sim.set_time_step(seconds=-1.0)
+    with pytest.raises(AttributeError):      # one way to set it: the property only reads
+        sim.time_step = 1e-6
     dt = sim.set_time_step(0.2)
     assert dt == pytest.approx(0.2 * tr)
     # SPEC: T_R = pi R sqrt(rho/G) / (0.1631 nu + 0.8766)

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 import dem
+from dem.kernels import walls as kw
 from dem.kernels.neighbours import build_pair_list, build_wall_list, carry_history
 
 
@@ -127,9 +128,9 @@ def _wall_table(geoms):
             types.append(t)
             params.append(p)
             owner.append(w)
-    wstate = np.zeros((len(geoms), 24))
-    wstate[:, 3:12] = np.eye(3).ravel()
-    wstate[:, 21] = 1.0
+    wstate = np.zeros((len(geoms), kw.WALL_STATE_WIDTH))
+    wstate[:, kw.WALL_ROT:kw.WALL_ROT + 9] = np.eye(3).ravel()
+    wstate[:, kw.WALL_ACTIVE] = 1.0
     return (np.asarray(types, np.int64), np.asarray(params), np.asarray(owner, np.int64), wstate)
 
 
@@ -140,8 +141,8 @@ def test_wall_list_matches_brute_force_distances():
     tube = dem.Cylinder(radius=0.006, height=0.015, base=(0.01, 0.01, 0.0), axis=(0, 0, 1))
     gone = dem.Plane(point=(0, 0, 0.019), normal=(0, 0, -1))
     etype, eparam, ewall, wstate = _wall_table([floor, side, tube, gone])
-    wstate[3, 21] = 0.0           # an inactive (removed) wall: never listed
-    wstate[0, 0:3] = (0.0, 0.0, 0.0005)   # the floor has moved up by 0.5 mm
+    wstate[3, kw.WALL_ACTIVE] = 0.0           # an inactive (removed) wall: never listed
+    wstate[0, kw.WALL_DISP:kw.WALL_DISP + 3] = (0.0, 0.0, 0.0005)   # the floor moved up 0.5 mm
     pos, rad = random_spheres(500, seed=5)
     skin = 5e-4
     start, elems = build_wall_list(pos, rad, skin, etype, eparam, ewall, wstate)

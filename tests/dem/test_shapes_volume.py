@@ -1,4 +1,4 @@
-"""Seed volume formula of SPEC.md and its inverse (axes scaled to a volume)."""
+"""Seed volume formula of docs/sources.md and its inverse (axes scaled to a volume)."""
 import numpy as np
 import pytest
 
