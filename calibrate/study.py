@@ -787,15 +787,13 @@ def _check_coherence(rd, study: Study):
         raise rd.error("parameters", "no parameters to design runs over", "a list of parameters")
     # designs known now must stay inside the physical range of every lab-test parameter
     # (a rotatable CCD's axial points lie beyond low/high; a given path may walk out)
-    for stage, key in (("response_surface", "alpha"), ("steepest_ascent", "steps")):
+    for stage in DESIGN_STAGES:
         st = getattr(study.stages, stage)
-        if st is None or st.data is not None or study.labtest.name is None:
+        known = getattr(STAGES[stage], "design_known_at_load", None)
+        if (st is None or st.data is not None or study.labtest.name is None or known is None
+                or not known(st)):
             continue
-        if stage == "response_surface" and (not isinstance(st.factors, tuple)
-                                            or st.ranges == "steepest_ascent"):
-            continue
-        if stage == "steepest_ascent" and not isinstance(st.direction, dict):
-            continue
+        key = STAGES[stage].DESIGN_KEY
         try:
             design = stage_design(study, stage)
         except UserError as exc:
@@ -883,17 +881,18 @@ def _read_data(study: Study, stage: str, rd: Reader | None = None):
         raise err(f"data file {src.path}: column {dup!r} appears twice (after renaming)",
                   "each column once")
     factors = getattr(st, "factors", None)
-    if stage == "verification":
-        factors = [p.name for p in study.parameters if p.name in df.columns]
+    given_factors = getattr(STAGES[stage], "data_factors", None)
+    if given_factors is not None:
+        factors = given_factors(study, st, df.columns)
     elif not isinstance(factors, tuple):
         factors = [p.name for p in study.parameters if p.name in df.columns]
-    responses = st.responses if stage == "verification" else study.responses
+    responses = stage_responses(study, stage, st)
     missing = [n for n in list(factors) + list(responses) if n not in df.columns]
     if missing:
         what = "response" if missing[0] in responses else "parameter"
         raise err(f"data file {src.path} has no {what} column {missing[0]!r}",
                   "columns " + ", ".join(raw.columns))
-    if not factors and stage != "verification":
+    if not factors and given_factors is None:
         raise err(f"data file {src.path} has no parameter column",
                   ", ".join(p.name for p in study.parameters))
     out = pd.DataFrame()
@@ -1001,6 +1000,13 @@ def design_problems(study: Study, design) -> list[str]:
     return out
 
 
+def stage_responses(study: Study, stage: str, st) -> tuple[str, ...]:
+    """The responses the runs of a stage measure: the study's, unless the stage names its own
+    (the verification compares only some)."""
+    own = getattr(STAGES[stage], "responses", None)
+    return tuple(own(study, st)) if st is not None and own is not None else tuple(study.responses)
+
+
 def derive_seed(master_seed: int, stage: str, row: int, replicate: int) -> int:
     """Seed (0 <= seed < 2^63) of one run: numpy SeedSequence of the master seed, spawned by
     (stage name hash, design row, replicate).  The same inputs give the same seed anywhere."""
@@ -1029,7 +1035,7 @@ def expand_runs(study: Study, stage: str, design, replicates: int | None = None)
     names = [p.name for p in study.parameters]
     specs = []
     records = design.to_dict("records")
-    responses = st.responses if stage == "verification" and st is not None else study.responses
+    responses = stage_responses(study, stage, st)
     for i, rec in enumerate(records):
         values = {n: float(rec[n]) for n in names if n in rec}
         params = study.lab_params(values)

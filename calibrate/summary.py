@@ -31,8 +31,22 @@ def _clean(v):
 
 
 def final_reachability(out):
-    """The reachability that decides: of the response surface or the adaptive stage."""
-    return out.reachability.get("response_surface") or out.reachability.get("adaptive")
+    """The reachability that decides: of the stage whose surrogate the optimisation uses (the
+    response surface, or the adaptive stage), None before it."""
+    from calibrate.stages import STAGES
+
+    for name, mod in STAGES.items():
+        if getattr(mod, "DECIDES_REACHABILITY", False) and out.reachability.get(name):
+            return out.reachability[name]
+    return None
+
+
+def latest_reachability(out):
+    """The reachability of the last stage (in running order) that reported one."""
+    from calibrate.stages import STAGES
+
+    found = [out.reachability[n] for n in STAGES if out.reachability.get(n)]
+    return found[-1] if found else None
 
 
 def chosen_parameters(study, out) -> dict[str, dict]:
@@ -128,7 +142,7 @@ def summary_document(study, out, build: dict | None = None) -> dict:
             doc["more_points"] = [{"point": _clean(out.verified_points[k]) if k < len(out.verified_points) else None,
                                    "passed": x.passed, "rows": x.rows()}
                                   for k, x in enumerate(out.verification[1:], start=1)]
-    reach = final_reachability(out) or out.reachability.get("screening")
+    reach = final_reachability(out) or latest_reachability(out)
     doc["reachable"] = reach.flags if reach is not None else None
     doc["reachability"] = {st: r.to_json() for st, r in out.reachability.items()}
     doc["runs"] = {st: int(len(df)) for st, df in out.tables.items()}
@@ -137,6 +151,11 @@ def summary_document(study, out, build: dict | None = None) -> dict:
     doc["warnings"] = list(out.warnings) + [f"{st}: {w}" for st, r in out.reachability.items()
                                             for w in r.warnings]
     doc["stopped"] = out.stopped
+    if out.optimization is not None:
+        # the compromise's rule, and whether the minimax compared the objectives' own values
+        # (they share a unit) or their normalised ones
+        doc["compromise"] = {"rule": out.optimization.rule,
+                             "compared": out.optimization.compromise_scale}
     if build is not None:
         doc["build"] = build
     return _clean(doc)

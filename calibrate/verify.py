@@ -6,7 +6,7 @@ difference (SPEC, Study B).  Two tests (scipy.stats):
 
 - ``welch``: Welch's two-sample t-test of the replicates against the lab's mean, standard
   deviation and number of repeats (``ttest_ind_from_stats(equal_var=False)``);
-- ``one-sample``: the replicates against the lab mean taken as exact (``ttest_1samp``).
+- ``one_sample``: the replicates against the lab mean taken as exact (``ttest_1samp``).
 
 :func:`compare` is the DEM-free part (replicate values from any code, e.g. a CSV of another
 DEM's runs); :func:`verify` runs a lab test (``dem.labtests.base`` protocol:
@@ -36,7 +36,7 @@ from scipy import stats
 
 from calibrate.errors import UserError
 
-TESTS = ("welch", "one-sample")
+TESTS = ("welch", "one_sample")      # as a study's verification.test spells them
 DEFAULT_TOLERANCE_PCT = 3.0   # a response verifies only within this relative error of the lab
 
 
@@ -178,11 +178,12 @@ def compare(values_by_response: dict, lab_measurements: dict, alpha: float = 0.0
     values_by_response : response -> replicate values (response units), 2 or more each.
     lab_measurements : response -> :class:`LabMeasurement`, number or (mean, sd, n).
     alpha : significance level of the t-test and of the equivalence test.
-    test : "welch" (needs lab sd and n >= 2) or "one-sample".
+    test : "welch" (needs lab sd and n >= 2) or "one_sample" ("one-sample" is the same).
     tolerance_pct : a response verifies only within this relative error (%) of the lab mean
         (and with the t-test not rejecting); also the equivalence test's margin.
     predicted : response -> surrogate prediction at the point, a number or (mean, sd).
     """
+    test = str(test).replace("-", "_")
     if test not in TESTS:
         raise UserError(f"test {test!r}: choose {' or '.join(TESTS)}")
     if not (0 < alpha < 1):

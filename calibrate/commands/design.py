@@ -51,7 +51,7 @@ def register(subparsers) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of lhs/sobol and --randomize")
     p.add_argument("--randomize", action="store_true",
                    help="shuffle the run order (seeded); std_order keeps the standard order")
-    p.add_argument("-o", "--output", metavar="design.csv", help="write here instead of stdout")
+    p.add_argument("-o", "--out", "--output", dest="output", metavar="design.csv", help="write here instead of stdout")
     p.set_defaults(func=run)
 
 

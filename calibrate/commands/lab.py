@@ -15,7 +15,7 @@ def register(subparsers):
         description="Reduce the raw lab data named in RAW.yaml (axes, density, drop, tilt, "
                     "compression, pile photos) to material inputs and targets with uncertainty.")
     p.add_argument("raw", type=Path, help="the raw-data file (YAML naming the CSV files and photos)")
-    p.add_argument("-o", "--output", type=Path, default=None,
+    p.add_argument("-o", "--out", "--output", dest="output", type=Path, default=None,
                    help="YAML to write (default: <raw stem>_derived.yaml next to RAW)")
     p.add_argument("--plots", type=Path, default=None,
                    help="folder for the plots (default: <raw stem>_plots next to RAW)")

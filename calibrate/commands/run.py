@@ -23,7 +23,7 @@ def register(subparsers) -> None:
     p.add_argument("--fresh", action="store_true",
                    help="move the stored runs aside and start the study again (the runs "
                         "discarded by the --fresh before are deleted)")
-    p.add_argument("--out", metavar="DIR",
+    p.add_argument("-o", "--out", "--output", dest="out", metavar="DIR",
                    help="write the results store, report and summary to DIR instead of the "
                         "study's output folder")
     p.add_argument("--stage", metavar="STAGE",

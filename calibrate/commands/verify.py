@@ -87,7 +87,7 @@ def parse_lab(items: list[str], test: str) -> dict:
         if len(v) == 1:
             if test == "welch":
                 raise UserError(f"--lab {item}: Welch's test needs NAME=MEAN,SD,N (the lab's "
-                                "sd and number of repeats); or use --test one-sample")
+                                "sd and number of repeats); or use --test one_sample")
             out[name] = LabMeasurement(v[0])
         elif len(v) == 3:
             if v[1] < 0 or v[2] != int(v[2]) or v[2] < 2:
@@ -130,7 +130,7 @@ def run(args) -> int:
     if not (math.isfinite(args.tolerance) and 0 < args.tolerance < 100):
         raise UserError(f"--tolerance {args.tolerance:g}: give a relative error in % between "
                         "0 and 100")
-    args.test = args.test.replace("_", "-")     # the study's spelling, one_sample
+    args.test = args.test.replace("-", "_")     # the study's spelling, one_sample
     lab = parse_lab(args.lab, args.test)
     responses = args.response or list(lab)
     missing = [r for r in responses if r not in lab]

@@ -10,6 +10,12 @@ A stage module holds everything about its stage:
   ``CHOOSES_ITS_RUNS`` where those points are chosen while it runs;
 - ``design(study, st, given)``, for a stage with a design known before it runs:
   the design table (:func:`calibrate.study.stage_design` adds the columns every design has);
+  ``design_known_at_load(st)`` and ``DESIGN_KEY`` where that design can be known when the study
+  is read (it is then checked against the physical ranges, and a bad one reported under
+  ``stages.<name>.<DESIGN_KEY>``);
+- ``responses(study, st)`` where its runs measure other responses than the study's, and
+  ``data_factors(study, st, columns)`` where its data file's parameter columns are not its
+  ``factors``; ``DECIDES_REACHABILITY`` where its surrogate is the one the optimisation uses;
 - ``run(ctx, st)``: its execution (``ctx``: a :class:`~calibrate.stages.running.StageContext`),
   keeping what it passes on in the study's outcome;
 - ``describe(study, st)``, its line in ``calibrate check``, and for a stage that runs lab tests

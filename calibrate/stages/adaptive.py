@@ -11,6 +11,7 @@ KEYS = {"skip": "", "factors": "", "initial": "", "batch": "", "max_runs": "",
         "tolerance_pct": "", "on_unreachable": "", "ranges": ""}
 RUNS_LAB_TESTS = True
 CHOOSES_ITS_RUNS = True          # its points are chosen while it runs: no design beforehand
+DECIDES_REACHABILITY = True      # its surrogate is the one its compromise comes from
 REPLACES = ("screening", "steepest_ascent", "response_surface", "surrogate", "optimization")
 
 

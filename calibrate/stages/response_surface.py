@@ -16,6 +16,14 @@ RUNS_LAB_TESTS = True
 # its runs, a report section each: the surface before an extension (optimization.on_unreachable:
 # extend) and the extension's path come before the surface the optimum comes from
 REPORT_TABLES = ("response_surface_first", "extend_path", "response_surface")
+DESIGN_KEY = "alpha"      # the key a design outside the physical ranges is reported under
+DECIDES_REACHABILITY = True   # its surrogate is the one the optimisation searches
+
+
+def design_known_at_load(st) -> bool:
+    """Whether the design is known when the study is read (given factors and ranges, not
+    the screening's or the steepest ascent's): then it is checked against the physical ranges."""
+    return isinstance(st.factors, tuple) and st.ranges != "steepest_ascent"
 
 
 @dataclass(frozen=True)

@@ -14,6 +14,13 @@ KEYS = {"skip": "", "factors": "", "steps": "", "direction": "", "start": "", "k
         "response": "", "sense": "", "replicates": "", "data": ""}
 RUNS_LAB_TESTS = True
 REPORT_TABLES = ("steepest_ascent",)         # its runs, a report section each
+DESIGN_KEY = "steps"      # the key a path outside the physical ranges is reported under
+
+
+def design_known_at_load(st) -> bool:
+    """Whether the path is known when the study is read (a given direction, not the
+    screening's): then it is checked against the physical ranges."""
+    return isinstance(st.direction, dict)
 
 
 @dataclass(frozen=True)

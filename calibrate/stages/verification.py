@@ -15,6 +15,17 @@ RUNS_LAB_TESTS = True
 REPORT_TABLES = ("verification",)         # its runs, a report section each
 
 
+def responses(study, st) -> tuple[str, ...]:
+    """The responses its runs measure: those it compares with the lab."""
+    return st.responses
+
+
+def data_factors(study, st, columns) -> list[str]:
+    """The parameter columns of its data file: every study parameter the file has (the
+    point may be given in any of them)."""
+    return [p.name for p in study.parameters if p.name in columns]
+
+
 @dataclass(frozen=True)
 class VerificationStage:
     """DEM re-runs at the chosen point(s): ``replicates`` (new seeds), t-test ``test``
@@ -129,8 +140,7 @@ def run(ctx, vs) -> None:
             predicted = {r: v for r, v in out.adaptive.predicted.items() if r in values}
         elif out.surrogates and k < len(pts):
             predicted = _surrogate_prediction(study, out, pts[k], values)
-        test = "one-sample" if vs.test == "one_sample" else "welch"
-        results.append(compare(values, lab, alpha=vs.alpha, test=test, predicted=predicted,
+        results.append(compare(values, lab, alpha=vs.alpha, test=vs.test, predicted=predicted,
                                tolerance_pct=vs.tolerance_pct))
     out.verification = results
 

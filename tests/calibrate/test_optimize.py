@@ -26,7 +26,7 @@ def angle_model():
 
 
 def _study_a(model, **kw):
-    kw = {"pop": 100, "gen": 300, "seed": 1, "tolerance": 1e-3, **kw}
+    kw = {"population": 100, "generations": 300, "seed": 1, "tolerance": 1e-3, **kw}
     return optimize(model, ["A", "B", "F"], ["angle"], [target("angle", 24.92)],
                     {"A": (0.2, 0.25), "B": (0.35, 0.4)}, fixed={"F": 5e6}, **kw)
 

@@ -89,6 +89,8 @@ def test_every_stage_then_resume_repeats_nothing(tmp_path, warm):
     assert summ["runs"]["response_surface"] == 2 ** k + 2 * k + 3
     assert summ["runs"]["screening"] == 12 and summ["seconds"]["verification"] > 0
     assert summ["reachable"] == {"restitution": True, "all": True}
+    # one relative error: the minimax compares the objective's own value
+    assert summ["compromise"] == {"rule": "minimax", "compared": "values"}
     from dem._numba_setup import kernel_source_hash
     assert summ["build"]["dem_kernels"] == kernel_source_hash()
     cal = yaml.safe_load((tmp_path / "out" / "calibrated.yaml").read_text())

@@ -33,18 +33,18 @@ def test_welch_matches_scipy_on_raw_samples():
 
 
 def test_one_sample_matches_scipy_and_alpha_decides():
-    r = compare({"angle": SIM}, {"angle": 24.92}, test="one-sample", alpha=0.05)
+    r = compare({"angle": SIM}, {"angle": 24.92}, test="one_sample", alpha=0.05)
     row = r.table.loc["angle"]
     ref = stats.ttest_1samp(SIM, 24.92)
     assert (row["t"], row["p"]) == pytest.approx((ref.statistic, ref.pvalue), rel=1e-12)
     assert row["df"] == 4 and r.passed  # p = 0.38
     # a lab mean 1 deg lower: significant at 0.05
-    far = compare({"angle": SIM}, {"angle": 24.0}, test="one-sample")
+    far = compare({"angle": SIM}, {"angle": 24.0}, test="one_sample")
     assert far.table.loc["angle", "p"] < 0.01 and not far.passed
     # p between the two alphas: passes at 0.01, fails at 0.5
     p = row["p"]
-    assert compare({"angle": SIM}, {"angle": 24.92}, test="one-sample", alpha=p / 2).passed
-    assert not compare({"angle": SIM}, {"angle": 24.92}, test="one-sample",
+    assert compare({"angle": SIM}, {"angle": 24.92}, test="one-sample", alpha=p / 2).passed  # same test
+    assert not compare({"angle": SIM}, {"angle": 24.92}, test="one_sample",
                        alpha=min(0.99, 2 * p)).passed
 
 
@@ -121,7 +121,7 @@ def test_identical_replicates_of_a_deterministic_model():
         warnings.simplefilter("error")
         r = compare({"f": x}, {"f": LabMeasurement(71.1, 3.0, 20)},
                     predicted={"f": 71.1}).table.loc["f"]
-        o = compare({"f": x}, {"f": 71.22}, test="one-sample").table.loc["f"]
+        o = compare({"f": x}, {"f": 71.22}, test="one_sample").table.loc["f"]
     t = 0.12 / (3.0 / 20 ** 0.5)
     assert r["sd"] == 0 and r["t"] == pytest.approx(t) and r["df"] == pytest.approx(19)
     assert r["p"] == pytest.approx(2 * stats.t.sf(t, 19)) and r["passed"]
@@ -133,10 +133,10 @@ def test_compare_bad_input():
     with pytest.raises(UserError, match="needs the lab SD and N"):
         compare({"a": SIM}, {"a": 25.0}, test="welch")
     with pytest.raises(UserError, match="1 replicate"):
-        compare({"a": [25.0]}, {"a": 25.0}, test="one-sample")
+        compare({"a": [25.0]}, {"a": 25.0}, test="one_sample")
     with pytest.raises(UserError, match="response 'b': no replicate values"):
-        compare({"a": SIM}, {"b": 25.0}, test="one-sample")
-    with pytest.raises(UserError, match="choose welch or one-sample"):
+        compare({"a": SIM}, {"b": 25.0}, test="one_sample")
+    with pytest.raises(UserError, match="choose welch or one_sample"):
         compare({"a": SIM}, {"a": 25.0}, test="z")
 
 
@@ -191,17 +191,17 @@ def test_verification_on_a_small_dem_lab_test():
     test = TinyPile()
     point = {"friction_seed_seed": 0.5}
     # the replicates' own mean as the target: t = 0, p = 1 (the same seeds give the same runs)
-    first = verify(test, point, {"angle": 20.0}, replicates=5, seed=11, test="one-sample")
+    first = verify(test, point, {"angle": 20.0}, replicates=5, seed=11, test="one_sample")
     vals = first.values["angle"]
     assert first.seeds == replicate_seeds(11, 5) and test.calls == first.seeds
     assert np.ptp(vals) > 0.1 and 5 < vals.mean() < 45  # new seeds, different piles
     own = verify(test, point, {"angle": float(vals.mean())}, replicates=5, seed=11,
-                 test="one-sample")
+                 test="one_sample")
     np.testing.assert_array_equal(own.values["angle"], vals)
     assert own.passed and abs(own.table.loc["angle", "t"]) < 1e-9
     # an independent batch (new seed) as the "lab": same material, Welch's test passes
     batch = verify(test, point, {"angle": 20.0}, replicates=5, seed=12,
-                   test="one-sample").values["angle"]
+                   test="one_sample").values["angle"]
     lab = (float(batch.mean()), float(batch.std(ddof=1)), 5)
     # (two batches of five 100-sphere piles differ by more than 3 %: a wide tolerance here)
     same = verify(test, point, {"angle": lab}, replicates=5, seed=11, test="welch",
@@ -222,7 +222,7 @@ def test_verification_on_a_small_dem_lab_test():
         jobs_seen.extend(jobs)
         return [test.run(p, s) for p, s in reversed(jobs)][::-1]
 
-    injected = verify(test, point, {"angle": 20.0}, replicates=5, seed=11, test="one-sample",
+    injected = verify(test, point, {"angle": 20.0}, replicates=5, seed=11, test="one_sample",
                       run=runner)
     np.testing.assert_array_equal(injected.values["angle"], vals)
     assert [s for _, s in jobs_seen] == first.seeds and jobs_seen[0][0] == point
@@ -240,7 +240,7 @@ def test_verify_bad_input():
             return LabResult(responses={"force": 1.0 + seed % 7})
 
     with pytest.raises(UserError, match="gives no response 'angle'; it gives force"):
-        verify(NoAngle(), {}, {"angle": 20.0}, replicates=2, test="one-sample")
+        verify(NoAngle(), {}, {"angle": 20.0}, replicates=2, test="one_sample")
 
 
 def run_cli(argv, capsys):
