@@ -41,7 +41,7 @@ parameters:
   - {name: X4, description: static friction seed-plexiglass, maps_to: friction_seed_wall, unit: "-", low: 0.30, high: 0.70, hold: 0.50}
   - {name: X5, description: rolling friction seed-plexiglass, maps_to: rolling_friction_seed_wall, unit: "-", low: 0.15, high: 0.35, hold: 0.25}
   - {name: X6, description: restitution seed-seed, maps_to: restitution_seed_seed, unit: "-", low: 0.20, high: 0.60, hold: 0.40}
-  - {name: X7, description: static friction seed-seed (SFCC), maps_to: friction_seed_seed, unit: "-", low: 0.10, high: 0.49, hold: 0.30}   # SPEC 0.1..0.5; the engine needs nu < 0.5
+  - {name: X7, description: static friction seed-seed (SFCC), maps_to: friction_seed_seed, unit: "-", low: 0.10, high: 0.50, hold: 0.30}
   - {name: X8, description: rolling friction seed-seed (DFCC), maps_to: rolling_friction_seed_seed, unit: "-", low: 0.01, high: 0.17, hold: 0.09}
 stages:
   screening:

@@ -18,7 +18,6 @@ material:
   thickness_mm: 4.57
   volume_mm3: {mean: 75.13, sd: 9.56, truncate_sd: 3}
   density_kg_m3: 954
-  model_density_kg_m3: 1063        # Study A's multi-sphere model keeps the seed's mass
   shear_modulus_mpa: 13.2          # SPEC: treated as the shear modulus input of the DEM
   poisson: 0.19
 

@@ -94,8 +94,9 @@ SETTINGS["threads"] = SETTINGS["threads"].but(
 # the values a run takes for parameters left out
 DEFAULTS = {k: SETTINGS[k].default for k in PARAMETERS}
 
-# the drop has nothing to reduce: a run takes a few hundredths of a second
-PRESETS: dict[str, dict] = {"full": {}}
+# the drop has nothing to reduce (a run takes a few hundredths of a second): its reduced
+# fidelity is the full one, so that `fidelity: reduced` means "the cheap version" in every study
+PRESETS: dict[str, dict] = {"full": {}, "reduced": {}}
 
 
 class DropTest(SettingsMixin):

@@ -77,7 +77,7 @@ def test_example_loads_into_si_dataclasses():
     assert s.material.volume.mean == pytest.approx(75.13e-9)
     assert s.material.volume.sd == pytest.approx(9.56e-9)
     assert s.material.shear_modulus == pytest.approx(13.2e6)
-    assert s.material.dem_density == 1063
+    assert s.material.dem_density == 954       # the drop takes the measured density (dem/labtests/sources.py)
     assert s.walls["steel"].shear_modulus == pytest.approx(7.9e10)
     assert s.labtest.name == "drop" and s.labtest.wall == "steel"
     assert s.responses == ("restitution",)
@@ -108,6 +108,9 @@ def test_fidelity_is_a_preset_name_or_a_dict_for_the_drop_test(tmp_path):
     doc["fidelity"] = "full"
     test = load(tmp_path, doc).labtest_ref().build()
     assert test.fidelity == "full" and test.time_step_fraction == pytest.approx(0.02)
+    doc["fidelity"] = "reduced"       # the drop has nothing to reduce: the same settings
+    reduced = load(tmp_path, doc).labtest_ref().build()
+    assert reduced.fidelity == "reduced" and reduced.settings == test.settings
     doc["fidelity"] = {"time_step_fraction": 0.01}
     assert load(tmp_path, doc).labtest_ref().build().time_step_fraction == pytest.approx(0.01)
 
@@ -174,7 +177,7 @@ CASES = [
     ("labtest.settings.drop_height", 0.1, "labtest.settings.drop_height",
      ["set the same setting", "one of them"]),
     # the drop test has one preset: a name it does not have is refused with the ones it has
-    ("fidelity", "reduced", "fidelity.fidelity", ["fidelity = 'reduced' is not one of: 'full'"]),
+    ("fidelity", "coarse", "fidelity.fidelity", ["fidelity = 'coarse' is not one of: 'full', 'reduced'"]),
     ("fidelity.time_step_fraction", 3, "fidelity.time_step_fraction", ["(0, 1]"]),
     ("measurements.angle", {"mean": 1, "sd": 0, "n": 2}, "measurements.angle",
      ["unknown key 'angle'", "keys restitution"]),
@@ -403,7 +406,7 @@ def test_response_surface_runs(tmp_path):
     assert (sp.row, sp.replicate) == (1, 0)
     assert sp.params["restitution_seed_wall"] == d["e_sw"][1]
     assert sp.params["rolling_friction_seed_wall"] == 0.21
-    assert sp.params["seed_density"] == 1063.0 and sp.params["seed_shear_modulus"] == pytest.approx(13.2e6)
+    assert sp.params["seed_density"] == 954.0 and sp.params["seed_shear_modulus"] == pytest.approx(13.2e6)
     assert sp.factors == {"e_sw": d["e_sw"][1], "mu_sw": d["mu_sw"][1]}
     assert sp.responses == ("restitution",)
     # deterministic: the same study gives the same runs
