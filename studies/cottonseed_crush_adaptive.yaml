@@ -29,7 +29,7 @@ labtest:
   # whole design against 71.1 N (docs/validation/cottonseed_crush/).
   settings: {packing: fcc}
   responses: [crushing_force]
-fidelity: {density_scaling: 100}
+fidelity: reduced             # the compression preset: density_scaling 100
 measurements:
   crushing_force: {mean: 71.1, sd: 3.0, n: 20}      # SPEC: mean of 20; the source gives no sd (3 N assumed)
 parameters:

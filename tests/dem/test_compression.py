@@ -65,7 +65,7 @@ def test_weak_bonds_break_and_the_curve_fails(fast_test):
     j = int(np.argmin(np.abs(c[:, 0] - d_fail)))
     assert c[j, 0] == pytest.approx(d_fail, abs=1e-9) and c[j, 1] == pytest.approx(r["failure_force"])
     assert r["failure_force"] == pytest.approx(c[:j + 1, 1].max())
-    assert r["failure_force"] <= r["peak_force"] * (1 + 1e-12)
+    assert r["peak_force"] == pytest.approx(c[:, 1].max())          # the peak is the curve's
     k = int(np.searchsorted(c[:, 0], 1e-3 * r["failure_displacement_mm"]))
     assert c[k:, 1].min() < 0.9 * r["failure_force"]             # it did drop by > 10 %
     b = res.curves["bonds_broken"]
