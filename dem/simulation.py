@@ -25,6 +25,7 @@ from dem.contact_model import ContactModel
 from dem.errors import DemInputError
 from dem.kernels import contact_loops as _cl
 from dem.kernels import energy as _energy
+from dem.kernels import bonds as _kb
 from dem.kernels import walls as _kw
 from dem.kernels.bonds import N_BOND_PARAMS
 from dem.materials import Interaction, Material, pair_table, rayleigh_time
@@ -947,15 +948,15 @@ class Simulation:
         par = _bond_parameters(normal_stiffness, shear_stiffness, normal_strength,
                                shear_strength, radius, damping)
         rows = np.tile(par, (I.size, 1))
-        rows[:, 5] = 0.0
-        if par[5] > 0:
-            rows[:, 5:9] = self._bond_dashpots(I, J, par)
+        rows[:, _kb.BOND_DASHPOTS] = 0.0
+        if par[_kb.BOND_DASHPOTS] > 0:
+            rows[:, _kb.BOND_DASHPOTS:_kb.BOND_DASHPOTS + 4] = self._bond_dashpots(I, J, par)
         first = self.n_bonds_total
         cat = np.concatenate
         self._bd_i = cat([self._bd_i, I])
         self._bd_j = cat([self._bd_j, J])
         self._bd_par = cat([self._bd_par, rows])
-        self._bd_state = cat([self._bd_state, np.zeros((I.size, 8))])
+        self._bd_state = cat([self._bd_state, np.zeros((I.size, _kb.N_BOND_STATE))])
         self._bd_flag = cat([self._bd_flag, np.zeros(I.size, np.int64)])
         self._bd_time = cat([self._bd_time, np.full(I.size, np.inf)])
         self._forces_valid = False
@@ -963,12 +964,13 @@ class Simulation:
 
     def _bond_dashpots(self, I, J, par):
         """Dashpot coefficients (n, 4) c_n, c_t (N s/m), c_twist, c_bend (N m s) of bonds
-        between I and J at damping ratio par[5]: c = 2 zeta sqrt(k mu), mu the two-body
+        between I and J at damping ratio par[BOND_DASHPOTS]: c = 2 zeta sqrt(k mu), mu the two-body
         effective mass (normal), mass at the bond point with the spheres' rotation
         (shear: 1/mu = sum 1/m + a^2/I), or moment of inertia (twist, bending)."""
-        zeta = par[5]
-        A = math.pi * par[4] ** 2
-        Jp = 0.5 * math.pi * par[4] ** 4
+        zeta = par[_kb.BOND_DASHPOTS]
+        sn, st, rb = par[_kb.BOND_SN], par[_kb.BOND_ST], par[_kb.BOND_RADIUS]
+        A = math.pi * rb ** 2
+        Jp = 0.5 * math.pi * rb ** 4
         mi, mj = self._mass[I], self._mass[J]
         ii, ij = self._inertia[I], self._inertia[J]
         d = np.linalg.norm(self._pos[J] - self._pos[I], axis=1)
@@ -978,9 +980,9 @@ class Simulation:
         mu_n = 1.0 / (1.0 / mi + 1.0 / mj)
         mu_t = 1.0 / (1.0 / mi + 1.0 / mj + ai ** 2 / ii + aj ** 2 / ij)
         mu_r = 1.0 / (1.0 / ii + 1.0 / ij)
-        return 2.0 * zeta * np.column_stack([np.sqrt(par[0] * A * mu_n), np.sqrt(par[1] * A * mu_t),
-                                             np.sqrt(par[1] * Jp * mu_r),
-                                             np.sqrt(0.5 * par[0] * Jp * mu_r)])
+        return 2.0 * zeta * np.column_stack([np.sqrt(sn * A * mu_n), np.sqrt(st * A * mu_t),
+                                             np.sqrt(st * Jp * mu_r),
+                                             np.sqrt(0.5 * sn * Jp * mu_r)])
 
     def bond_elements_within(self, distance: float, normal_stiffness: float,
                              shear_stiffness: float, normal_strength: float,
@@ -1038,15 +1040,14 @@ class Simulation:
         (nb, 3) N, twisting_moment (N m), bending_moment (nb, 3) N m (loads on sphere i),
         and the parameters normal_stiffness, shear_stiffness (N/m^3), normal_strength,
         shear_strength (Pa), radius (m)."""
-        st = self._bd_state
-        p = self._bd_par
+        fn, ft, mn, mt = _bond_loads(self._bd_state)
+        sn, st, sig, tau, rb = _bond_columns(self._bd_par)
         return {"i": self._bd_i.copy(), "j": self._bd_j.copy(), "intact": self._bd_flag == 0,
                 "state": self._bd_flag.copy(), "broken_at": self._bd_time.copy(),
-                "normal_force": st[:, 0].copy(), "shear_force": st[:, 1:4].copy(),
-                "twisting_moment": st[:, 4].copy(), "bending_moment": st[:, 5:8].copy(),
-                "normal_stiffness": p[:, 0].copy(), "shear_stiffness": p[:, 1].copy(),
-                "normal_strength": p[:, 2].copy(), "shear_strength": p[:, 3].copy(),
-                "radius": p[:, 4].copy()}
+                "normal_force": fn.copy(), "shear_force": ft.copy(),
+                "twisting_moment": mn.copy(), "bending_moment": mt.copy(),
+                "normal_stiffness": sn.copy(), "shear_stiffness": st.copy(),
+                "normal_strength": sig.copy(), "shear_strength": tau.copy(), "radius": rb.copy()}
 
     def bond_critical_time_step(self) -> float:
         """Estimated critical (stability) step of the intact bonds' springs, s; inf if none.
@@ -1072,14 +1073,14 @@ class Simulation:
             return cache[1]
         p = self._bd_par[ok]
         I, J = self._bd_i[ok], self._bd_j[ok]
-        A = math.pi * p[:, 4] ** 2
-        Jp = 0.5 * math.pi * p[:, 4] ** 4
-        # damping ratio of the dashpots (column 5: c_n = 2 zeta sqrt(k_n m*))
+        sn, st, _, _, rb = _bond_columns(p)
+        A = math.pi * rb ** 2
+        Jp = 0.5 * math.pi * rb ** 4
+        # damping ratio of the dashpots (c_n = 2 zeta sqrt(k_n m*))
         m_eff = self._mass[I] * self._mass[J] / (self._mass[I] + self._mass[J])
-        zeta = float((p[:, 5] / (2.0 * np.sqrt(p[:, 0] * A * m_eff))).max())
+        zeta = float((p[:, _kb.BOND_DASHPOTS] / (2.0 * np.sqrt(sn * A * m_eff))).max())
         dt = critical_time_step(self._mass, self._inertia, self._pos, self._rad, I, J,
-                                p[:, 0] * A, p[:, 1] * A, p[:, 1] * Jp, 0.5 * p[:, 0] * Jp,
-                                damping=zeta)
+                                sn * A, st * A, st * Jp, 0.5 * sn * Jp, damping=zeta)
         self._bond_dt_cache = (key, dt)
         return dt
 
@@ -1281,11 +1282,12 @@ class Simulation:
         ok = self._bd_flag == 0
         if not ok.any():
             return 0.0
-        p, st = self._bd_par[ok], self._bd_state[ok]
-        A = math.pi * p[:, 4] ** 2
-        J = 0.5 * math.pi * p[:, 4] ** 4
-        e = (st[:, 0] ** 2 / (2 * p[:, 0] * A) + (st[:, 1:4] ** 2).sum(1) / (2 * p[:, 1] * A)
-             + st[:, 4] ** 2 / (2 * p[:, 1] * J) + (st[:, 5:8] ** 2).sum(1) / (p[:, 0] * J))
+        sn, st, _, _, rb = _bond_columns(self._bd_par[ok])
+        fn, ft, mn, mt = _bond_loads(self._bd_state[ok])
+        A = math.pi * rb ** 2
+        J = 0.5 * math.pi * rb ** 4
+        e = (fn ** 2 / (2 * sn * A) + (ft ** 2).sum(1) / (2 * st * A)
+             + mn ** 2 / (2 * st * J) + (mt ** 2).sum(1) / (sn * J))
         return float(e.sum())
 
     def total_energy(self) -> float:
@@ -1328,6 +1330,18 @@ class Simulation:
         return "\n".join(lines)
 
 
+def _bond_columns(par):
+    """The bond parameter table's columns (views): S_n, S_t (N/m^3), sigma_c, tau_c (Pa), R_B (m)."""
+    return (par[:, _kb.BOND_SN], par[:, _kb.BOND_ST], par[:, _kb.BOND_SIGMA_C],
+            par[:, _kb.BOND_TAU_C], par[:, _kb.BOND_RADIUS])
+
+
+def _bond_loads(state):
+    """The bond state table's loads (views): F_n (N), F_t (n, 3) N, M_n (N m), M_t (n, 3) N m."""
+    return (state[:, _kb.BOND_FN], state[:, _kb.BOND_FT:_kb.BOND_FT + 3], state[:, _kb.BOND_MN],
+            state[:, _kb.BOND_MT:_kb.BOND_MT + 3])
+
+
 def _bond_parameters(normal_stiffness, shear_stiffness, normal_strength, shear_strength,
                      radius, damping=0.0) -> np.ndarray:
     """The kernel's parameter row (11,): S_n, S_t, sigma_c, tau_c, R_B, zeta, 0, 0, 0, 1/A,
@@ -1352,8 +1366,9 @@ def _bond_parameters(normal_stiffness, shear_stiffness, normal_strength, shear_s
     if not (math.isfinite(z) and 0.0 <= z <= 1.0):
         raise DemInputError(f"bond damping = {damping!r} must be a damping ratio in [0, 1]")
     row = np.zeros(_BOND_NPAR)
-    row[:5] = out
-    row[5] = z
-    row[9] = 1.0 / (math.pi * out[4] ** 2)
-    row[10] = out[4] / (0.5 * math.pi * out[4] ** 4)
+    row[_kb.BOND_SN:_kb.BOND_RADIUS + 1] = out
+    row[_kb.BOND_DASHPOTS] = z
+    rb = out[_kb.BOND_RADIUS]
+    row[_kb.BOND_INV_AREA] = 1.0 / (math.pi * rb ** 2)
+    row[_kb.BOND_R_OVER_J] = rb / (0.5 * math.pi * rb ** 4)
     return row

@@ -49,7 +49,14 @@ from numba import njit
 INTACT = 0
 BROKEN_TENSION = 1
 BROKEN_SHEAR = 2
+# the columns of a bond's parameter row (bpar)
+BOND_SN, BOND_ST, BOND_SIGMA_C, BOND_TAU_C, BOND_RADIUS = 0, 1, 2, 3, 4
+BOND_DASHPOTS = 5      # 5:9 c_n, c_t, c_twist, c_bend (Simulation's input row: zeta in 5)
+BOND_INV_AREA, BOND_R_OVER_J = 9, 10
 N_BOND_PARAMS = 11
+# the columns of a bond's state row (bstate): F_t and M_t take three each
+BOND_FN, BOND_FT, BOND_MN, BOND_MT = 0, 1, 4, 5
+N_BOND_STATE = 8
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -106,9 +113,9 @@ def bond_forces(pos, vel, omg, rad, bi, bj, bpar, bstate, bflag, btime, dt, t, f
         wz = ojz - oiz
         wn = wx * nx + wy * ny + wz * nz
         wtx, wty, wtz = wx - wn * nx, wy - wn * ny, wz - wn * nz
-        sn = bpar[b, 0]
-        st = bpar[b, 1]
-        rb = bpar[b, 4]
+        sn = bpar[b, BOND_SN]
+        st = bpar[b, BOND_ST]
+        rb = bpar[b, BOND_RADIUS]
         area = math.pi * rb * rb
         polar = 0.5 * area * rb * rb
         # turn the stored shear force and bending moment with the bond: onto the plane
@@ -119,45 +126,47 @@ def bond_forces(pos, vel, omg, rad, bi, bj, bpar, bstate, bflag, btime, dt, t, f
         cay = 1.0 / (1.0 + h)
         c1 = (1.0 - h) * cay
         c2 = spin * cay
-        ftx, fty, ftz = _turn(bstate[b, 1], bstate[b, 2], bstate[b, 3], nx, ny, nz, c1, c2)
-        mtx, mty, mtz = _turn(bstate[b, 5], bstate[b, 6], bstate[b, 7], nx, ny, nz, c1, c2)
+        f, m = BOND_FT, BOND_MT
+        ftx, fty, ftz = _turn(bstate[b, f], bstate[b, f + 1], bstate[b, f + 2], nx, ny, nz, c1, c2)
+        mtx, mty, mtz = _turn(bstate[b, m], bstate[b, m + 1], bstate[b, m + 2], nx, ny, nz, c1, c2)
         ka = sn * area * dt
         kt = st * area * dt
-        fn = bstate[b, 0] + ka * vn
+        fn = bstate[b, BOND_FN] + ka * vn
         ftx += kt * vtx
         fty += kt * vty
         ftz += kt * vtz
-        mn = bstate[b, 4] + st * polar * wn * dt
+        mn = bstate[b, BOND_MN] + st * polar * wn * dt
         kb = 0.5 * sn * polar * dt
         mtx += kb * wtx
         mty += kb * wty
         mtz += kb * wtz
         # breakage: sigma = F_n/A + 2 |M_t| R_B/J > sigma_c or tau = |F_t|/A + |M_n| R_B/J
         # > tau_c, compared in squares (no square root unless a bond breaks)
-        inv_a = bpar[b, 9]
-        c_rj = bpar[b, 10]
-        s_rest = bpar[b, 2] - fn * inv_a
-        t_rest = bpar[b, 3] - abs(mn) * c_rj
+        inv_a = bpar[b, BOND_INV_AREA]
+        c_rj = bpar[b, BOND_R_OVER_J]
+        s_rest = bpar[b, BOND_SIGMA_C] - fn * inv_a
+        t_rest = bpar[b, BOND_TAU_C] - abs(mn) * c_rj
         mt2 = mtx * mtx + mty * mty + mtz * mtz
         ft2 = ftx * ftx + fty * fty + ftz * ftz
         if (s_rest < 0.0 or 4.0 * c_rj * c_rj * mt2 > s_rest * s_rest
                 or t_rest < 0.0 or inv_a * inv_a * ft2 > t_rest * t_rest):
             sigma = fn * inv_a + 2.0 * c_rj * math.sqrt(mt2)
             tau = math.sqrt(ft2) * inv_a + abs(mn) * c_rj
-            bflag[b] = BROKEN_TENSION if sigma / bpar[b, 2] >= tau / bpar[b, 3] else BROKEN_SHEAR
+            tensile = sigma / bpar[b, BOND_SIGMA_C] >= tau / bpar[b, BOND_TAU_C]
+            bflag[b] = BROKEN_TENSION if tensile else BROKEN_SHEAR
             btime[b] = t
-            for o in range(8):
+            for o in range(N_BOND_STATE):
                 bstate[b, o] = 0.0
             nbroken += 1
             continue
-        bstate[b, 0] = fn
-        bstate[b, 1] = ftx
-        bstate[b, 2] = fty
-        bstate[b, 3] = ftz
-        bstate[b, 4] = mn
-        bstate[b, 5] = mtx
-        bstate[b, 6] = mty
-        bstate[b, 7] = mtz
+        bstate[b, BOND_FN] = fn
+        bstate[b, BOND_FT] = ftx
+        bstate[b, BOND_FT + 1] = fty
+        bstate[b, BOND_FT + 2] = ftz
+        bstate[b, BOND_MN] = mn
+        bstate[b, BOND_MT] = mtx
+        bstate[b, BOND_MT + 1] = mty
+        bstate[b, BOND_MT + 2] = mtz
         # loads on i (j gets the opposite force and moment); dashpots added, not stored
         fx = fn * nx + ftx
         fy = fn * ny + fty
@@ -165,11 +174,11 @@ def bond_forces(pos, vel, omg, rad, bi, bj, bpar, bstate, bflag, btime, dt, t, f
         mx = mn * nx + mtx
         my = mn * ny + mty
         mz = mn * nz + mtz
-        cn = bpar[b, 5]
+        cn = bpar[b, BOND_DASHPOTS]
         if cn > 0.0:
-            ct = bpar[b, 6]
-            cw = bpar[b, 7]
-            cb = bpar[b, 8]
+            ct = bpar[b, BOND_DASHPOTS + 1]
+            cw = bpar[b, BOND_DASHPOTS + 2]
+            cb = bpar[b, BOND_DASHPOTS + 3]
             fx += cn * vn * nx + ct * vtx
             fy += cn * vn * ny + ct * vty
             fz += cn * vn * nz + ct * vtz

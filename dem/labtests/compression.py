@@ -636,17 +636,18 @@ class _StepGuard:
             self.max_overlap = max(self.max_overlap, float(delta.max()) - self.margin)
         kw = np.zeros(I.size)
         kb = 2.25 * kn * self.mu_r ** 2 * rs ** 2          # the epsd rolling spring
-        ok = sim._bd_flag == 0
+        bonds = sim.bonds
+        ok = bonds["intact"]
         if ok.any():
-            bp = sim._bd_par[ok]
-            A = math.pi * bp[:, 4] ** 2
-            Jp = 0.5 * math.pi * bp[:, 4] ** 4
-            I = np.concatenate([I, sim._bd_i[ok]])
-            J = np.concatenate([J, sim._bd_j[ok]])
-            kn = np.concatenate([kn, bp[:, 0] * A])
-            kt = np.concatenate([kt, bp[:, 1] * A])
-            kw = np.concatenate([kw, bp[:, 1] * Jp])
-            kb = np.concatenate([kb, 0.5 * bp[:, 0] * Jp])
+            sn, st, rb = (bonds[k][ok] for k in ("normal_stiffness", "shear_stiffness", "radius"))
+            A = math.pi * rb ** 2
+            Jp = 0.5 * math.pi * rb ** 4
+            I = np.concatenate([I, bonds["i"][ok]])
+            J = np.concatenate([J, bonds["j"][ok]])
+            kn = np.concatenate([kn, sn * A])
+            kt = np.concatenate([kt, st * A])
+            kw = np.concatenate([kw, st * Jp])
+            kb = np.concatenate([kb, 0.5 * sn * Jp])
         tc = critical_time_step(sim._mass, sim._inertia, pos, rad, I, J, kn, kt, kw, kb,
                                 damping=self.zeta)
         self.checks += 1
