@@ -46,6 +46,14 @@ _BODY_ARRAYS = ("_bpos", "_bvel", "_bang", "_bquat", "_bqt", "_bmass", "_binert"
                 "_btorque", "_broll")
 
 
+def _number(value, name: str, unit: str) -> float:
+    """value as a float, or a DemInputError that names it (not a bare ValueError)."""
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        raise DemInputError(f"{name} = {value!r} must be a number ({unit})") from None
+
+
 def _finite_height(value, message: str) -> float:
     """value as a finite float (m), or DemInputError(message.format(value))."""
     try:
@@ -653,18 +661,18 @@ class Simulation:
         step (:meth:`bond_critical_time_step`).  `seconds` sets the step itself instead (it
         must still be below both limits)."""
         if seconds is not None:
-            dt = float(seconds)
+            dt = _number(seconds, "time step seconds", "s")
             if not (dt > 0 and math.isfinite(dt)):
                 raise DemInputError(f"time step seconds = {seconds!r} must be > 0 (s)")
             self._dt = dt
             if self.n_particles:
                 self._check_time_step()
             return self._dt
-        f = float(fraction)
+        f = _number(fraction, "time step fraction", "of the Rayleigh time")
         if not (0 < f <= MAX_RAYLEIGH_FRACTION):
             raise DemInputError(f"time step fraction {fraction!r} of the Rayleigh time must be in "
                                 f"(0, {MAX_RAYLEIGH_FRACTION:g}]")
-        fb = float(bond_fraction)
+        fb = _number(bond_fraction, "bond_fraction", "of the bond critical step")
         if not (0 < fb <= 1):
             raise DemInputError(f"bond_fraction {bond_fraction!r} of the bond critical step must be "
                                 f"in (0, 1]")

@@ -199,6 +199,10 @@ def test_time_step_limit_is_an_error():
         sim.set_time_step(fraction=1.5)
     with pytest.raises(dem.DemInputError, match="seconds"):
         sim.set_time_step(seconds=-1.0)
+    with pytest.raises(dem.DemInputError, match="must be a number"):
+        sim.set_time_step(seconds="1e-5 s")
+    with pytest.raises(dem.DemInputError, match="fraction"):
+        sim.set_time_step(fraction=None)
     with pytest.raises(AttributeError):      # one way to set it: the property only reads
         sim.time_step = 1e-6
     dt = sim.set_time_step(0.2)
