@@ -1,4 +1,4 @@
-# docs/validation/seed-box-stiffness.md: 8 runs of Study B's full-scale seed box at one point
+# docs/validation/seed-box-full-scale.md: 8 runs of Study B's full-scale seed box at one point
 # (X7 = 0.1, X8 = 0.09, the other parameters at their screening centre), with the seed shear modulus x 0.1.
 # The same study seed as its twin (full): the same 8 run seeds, so the two stores pair run
 # by run (benchmarks/compare_stores.py --stage verification).  The angle stop is recorded, not used.
@@ -7,7 +7,7 @@
 name: Study B seed box, X7 0.1, X8 0.09, 8 seeds (x0.1)
 description: >
   Eight full-scale seed-box runs at one parameter point, for the stiffness-reduction and
-  angle-stop comparisons of docs/validation/seed-box-stiffness.md.
+  angle-stop comparisons of docs/validation/seed-box-full-scale.md.
 seed: 2024
 output: results/seed_box_point_a_x0.1
 replicates: 1

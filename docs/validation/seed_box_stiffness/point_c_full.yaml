@@ -1,4 +1,4 @@
-# docs/validation/seed-box-stiffness.md: 8 runs of Study B's full-scale seed box at one point
+# docs/validation/seed-box-full-scale.md: 8 runs of Study B's full-scale seed box at one point
 # (X7 = 0.3, X8 = 0.01, the other parameters at their screening centre), at full fidelity.
 # The same study seed as its twin (x0.1): the same 8 run seeds, so the two stores pair run
 # by run (benchmarks/compare_stores.py --stage verification).  The angle stop is recorded, not used.
@@ -7,7 +7,7 @@
 name: Study B seed box, X7 0.3, X8 0.01, 8 seeds (full)
 description: >
   Eight full-scale seed-box runs at one parameter point, for the stiffness-reduction and
-  angle-stop comparisons of docs/validation/seed-box-stiffness.md.
+  angle-stop comparisons of docs/validation/seed-box-full-scale.md.
 seed: 2024
 output: results/seed_box_point_c_full
 replicates: 1

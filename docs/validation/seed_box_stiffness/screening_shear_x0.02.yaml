@@ -1,4 +1,4 @@
-# docs/validation/seed-box-stiffness.md: Study B's Plackett-Burman screening
+# docs/validation/seed-box-full-scale.md: Study B's Plackett-Burman screening
 # (studies/coated_cottonseed_repose.yaml, the same 12 points, the same seeds: the same study
 # seed and stage) run again with the seed shear modulus x 0.02, to measure whether the
 # stiffness reduction moves the two angles beyond their run-to-run spread.  The angle stop is
