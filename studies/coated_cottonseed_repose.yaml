@@ -7,6 +7,11 @@
 # (population 200, 600 generations as the source), 5 verification runs, Welch's t-test.
 # Full scale (5,272 five-sphere seeds) costs minutes per run: see docs/labtests.md;
 # `fidelity: reduced` is the seed_box preset of dem/labtests/seed_box.py.
+# Measured at full scale (docs/validation/seed-box-full-scale.md): the screening picks X7 and
+# X8, and its model reaches each lab angle alone but not both at once with our device's 60 mm
+# drop (the source gives none), so expect the study to stop at the reachability check after
+# the response surface, before verification; set labtest settings drop_height to your
+# device's.
 name: coated cotton seed, repose and accumulation angles (Study B)
 description: >
   Study B's calibration of the seed-seed static and rolling friction of coated cotton seed
