@@ -22,6 +22,7 @@ import numpy as np
 from scipy import stats
 
 from calibrate.analysis import analyze_table
+from calibrate.errors import UserError
 from calibrate.store import ResultStore
 
 
@@ -110,4 +111,7 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    try:
+        raise SystemExit(main())
+    except UserError as exc:
+        raise SystemExit(f"compare_stores: {exc}") from None
