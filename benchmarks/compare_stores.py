@@ -53,15 +53,21 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     responses = [r for r in a.responses.split(",") if r]
     spread = _pairs(a.spread, "spread")
-    tables = []
+    factors = [f for f in a.factors.split(",") if f]
+    stored = []
     for folder in (a.reference, a.other):
         with ResultStore(folder, mode="r") as store:
-            runs = {r.key: r for r in store.runs(a.stage) if r.ok}
-            tables.append((runs, store.table(a.stage)))
-    ref, oth = tables[0][0], tables[1][0]
+            stored.append({r.key: r for r in store.runs(a.stage) if r.ok})
+    ref, oth = stored
     keys = [k for k in ref if k in oth]
     if not keys:
         sys.exit(f"compare_stores: the two stores share no finished run of stage {a.stage}")
+    for folder, runs in zip((a.reference, a.other), stored):
+        missing = [r for r in responses if any(r not in runs[k].responses for k in keys)]
+        if missing:
+            have = sorted(runs[keys[0]].responses)
+            sys.exit(f"compare_stores: --responses {','.join(missing)}: not in the runs of "
+                     f"{folder} (they hold {', '.join(have)})")
     print(f"stage {a.stage}: {len(keys)} runs in both ({len(ref)} in {a.reference}, "
           f"{len(oth)} in {a.other})")
     head = "row  " + "  ".join(f"{r[:10]:>10} ref {r[:10]:>10} oth  diff" for r in responses)
@@ -84,7 +90,7 @@ def main(argv=None) -> int:
         mean, sd = float(d.mean()), float(d.std(ddof=1)) if n > 1 else math.nan
         se = sd / math.sqrt(n)
         p = float(stats.ttest_1samp(d, 0.0).pvalue) if n > 1 else math.nan
-        line = (f"{r}: other - reference = {mean:+.2f} +/- {se:.2f} deg (mean +/- se over {n} "
+        line = (f"{r}: other - reference = {mean:+.2f} +/- {se:.2f} (mean +/- se over {n} "
                 f"runs), sd of the differences {sd:.2f}, paired t-test p = {p:.3f}")
         if r in spread:
             line += (f"; a difference of two independent runs has sd sqrt(2) x {spread[r]:g} = "
@@ -93,16 +99,17 @@ def main(argv=None) -> int:
     eng = [[float(t[k].info.get("engine_seconds", math.nan)) for k in keys] for t in (ref, oth)]
     print(f"engine seconds a run: reference median {np.median(eng[0]):.0f}, other median "
           f"{np.median(eng[1]):.0f} (ratio of the sums {np.nansum(eng[0]) / np.nansum(eng[1]):.2f})")
-    factors = [f for f in a.factors.split(",") if f]
     if factors:
         print()
         res = []
-        for (runs, table), name in zip(tables, ("reference", "other")):
+        for folder, name in zip((a.reference, a.other), ("reference", "other")):
+            with ResultStore(folder, mode="r") as store:
+                table = store.table(a.stage)
             table = table[table["key"].isin(keys) & (table["status"] == "ok")]
             res.append(analyze_table(table, factors, responses, model="linear",
                                      where=f"{name}: ")[0])
         for r in responses:
-            print(f"main effects of {r} (deg, low to high level; p): reference | other")
+            print(f"main effects of {r} (low to high level; p): reference | other")
             for f in factors:
                 e0, e1 = res[0][r]["effects"][f], res[1][r]["effects"][f]
                 print(f"  {f:4s} {e0['effect']:+7.2f} (p {_p(e0['p'])}) | "
