@@ -43,7 +43,7 @@ class _Replay:
         self.rows = {round(r[0], 9): r for r in series}
         self.now = 0.0
 
-    def _angles(self, P, R, s, lay, L, width):
+    def _angles(self, P, R, s, lay, L, width, V=None):
         r = self.rows[round(self.now, 9)]
         if math.isnan(r[1]):
             raise RuntimeError("not measurable")
@@ -57,7 +57,7 @@ def replay(series, settings, tol, window, loss):
     s = {**settings, "angle_stop": "stop", "angle_stop_tolerance": tol,
          "angle_stop_window": window, "angle_stop_box_loss": loss}
     stop = _AngleStop(test, s, {}, 0.0, 0.0, t_pull=0.0, spheres_per_seed=1)
-    sim = SimpleNamespace(time=0.0, positions=None, radii=None)
+    sim = SimpleNamespace(time=0.0, positions=None, radii=None, velocities=None)
     for r in series:
         sim.time = test.now = r[0]
         if stop(sim):
@@ -84,14 +84,19 @@ def main(argv=None):
     ap.add_argument("--variants", default="0.2,0.3,0;0.2,0.3,1;0.5,0.3,0;0.5,0.3,2",
                     help="tolerance deg, window s, box loss seeds; separated by ';'")
     ap.add_argument("--save", default=None, help="folder for each run's series of angles (CSV)")
+    ap.add_argument("--rest-speed", type=float, default=0.0,
+                    help="the seed box's rest_speed (m/s): measure the angles on the spheres "
+                    "slower than this only, during the flow and at the end; each run then also "
+                    "prints its final angles on every sphere")
     args = ap.parse_args(argv)
     if args.device:
         preset, over = DEVICES[args.device]
         box = SeedBox(fidelity={**PRESETS[preset], **over}, threads=args.threads,
-                      angle_stop="record")
+                      angle_stop="record", rest_speed=args.rest_speed)
         args.preset = f"{preset} + {over} (device {args.device})"
     else:
-        box = SeedBox(fidelity=args.preset, threads=args.threads, angle_stop="record")
+        box = SeedBox(fidelity=args.preset, threads=args.threads, angle_stop="record",
+                      rest_speed=args.rest_speed)
     s = box.settings
     seeds = [int(x) for x in args.seeds.split(",")]
     points = [tuple(float(v) for v in p.split(",")) for p in args.points.split(";")]
@@ -105,7 +110,7 @@ def main(argv=None):
           + f"  {'wall_s':>6} {'meas_s':>6}", flush=True)
     t_all = time.perf_counter()
     for x7, x8 in points:
-        end, per_var = [], {v: [] for v in variants}
+        end, every, per_var = [], [], {v: [] for v in variants}
         for sd in seeds:
             t0 = time.perf_counter()
             res = box.run({"friction_seed_seed": x7, "rolling_friction_seed_seed": x8}, seed=sd)
@@ -124,6 +129,11 @@ def main(argv=None):
                   f"{rep:>7.2f} {acc:>7.2f}  " + "  ".join(f"{c:>32}" for c in cells)
                   + f"  {time.perf_counter() - t0:>6.1f} {i['angle_measure_seconds']:>6.1f}",
                   flush=True)
+            if args.rest_speed > 0:
+                every.append((i["repose_angle_all_spheres"], i["accumulation_angle_all_spheres"]))
+                print(f"#   the same end on every sphere: repose {every[-1][0]:.2f}, accumulation "
+                      f"{every[-1][1]:.2f} deg ({i['spheres_moving_at_end']:.0f} spheres faster "
+                      f"than {args.rest_speed:g} m/s left out above)", flush=True)
             # what held the rule at the end: the last window's moves (the smallest over the
             # run's windows would also do; the last is what the kinetic-energy stop saw)
             a = np.array(series)
@@ -143,6 +153,11 @@ def main(argv=None):
               f"{sd_rep:.2f}, accumulation {e[:, 1].mean():.2f} / sd {sd_acc:.2f}; flow "
               f"{e[:, 2].mean():.2f} s, {int(e[:, 3].sum())} of {len(e)} ended by the "
               "kinetic-energy stop", flush=True)
+        if len(every) > 1:
+            w = np.array(every)
+            print(f"#   the same ends on every sphere: repose {w[:, 0].mean():.2f} / sd "
+                  f"{np.std(w[:, 0], ddof=1):.2f}, accumulation {w[:, 1].mean():.2f} / sd "
+                  f"{np.std(w[:, 1], ddof=1):.2f}", flush=True)
         if len(e) > 1:
             print(f"#   the mean of the disk's last {n_last} readings instead of the final one: "
                   f"accumulation {e[:, 4].mean():.2f} / sd {np.std(e[:, 4], ddof=1):.2f}",

@@ -48,7 +48,9 @@ The run, step by step: seeds placed without overlap in a loose column inside the
 (``fill_time_cap`` at most); the baffle removed; the run ends when the flow has stopped (the
 same criterion at two checks in a row, at least ``min_flow_time`` after the pull, over the
 seeds still in the test: those falling past the disk to the sink are out of it) or at
-``flow_time_cap``.  Measurement on every member sphere:
+``flow_time_cap``.  Measurement on every member sphere (with ``rest_speed`` > 0: on those
+slower than it, during the flow and at the end; off by default, because leaving out the seeds
+still moving at the end does not narrow the spread between runs, docs/labtests.md):
 
 * repose angle: the spheres inside the box, viewed along y (s = x), the free surface fitted
   from its crest (where the flat top left of the slope ends) to its toe as
@@ -155,6 +157,11 @@ SETTINGS: dict[str, Setting] = {
                                    "over the window", lo_open=False),
     "angle_check_interval": Setting(0.05, "s", "angle stop: simulated time between two "
                                     "measurements of the angles during the flow"),
+    "rest_speed": Setting(0.0, "m/s", "if > 0: both angles are measured on the spheres "
+                          "slower than this only, at the end and during the flow, leaving out "
+                          "seeds still falling from the funnel or rolling down a flank (info "
+                          "then also gives the angles on every sphere); 0: every sphere",
+                          lo=0.0, lo_open=False),
     **common("pour_solid_fraction", "pixel_size", "azimuths", "apex_exclude", "toe_exclude"),
     "crest_level": Setting(0.95, "-", "box slope: the crest is the last column within this "
                            "fraction of the fill height", hi=1.0),
@@ -365,7 +372,8 @@ class SeedBox(SettingsMixin):
 
         # measure
         P, Rr = sim.positions, sim.radii
-        repose, accum, in_box = self._angles(P, Rr, s, lay, L, width)
+        V = sim.velocities
+        repose, accum, in_box = self._angles(P, Rr, s, lay, L, width, V)
         rho = np.hypot(P[:, 0] - lay["funnel_x"], P[:, 1])
 
         n_left = sim.n_particles // k
@@ -393,9 +401,16 @@ class SeedBox(SettingsMixin):
             "seeds_spilled": count(below_disk) + sim.stats.removed // k,
             "seeds_removed": float(sim.stats.removed // k),
             "accumulation_pile_height": float(np.mean([v.height for v in accum.views])),
+            "spheres_moving_at_end": float(np.sum(np.einsum("ij,ij->i", V, V)
+                                                  >= s["rest_speed"] ** 2))
+            if s["rest_speed"] > 0.0 else 0.0,
             "seed": float(seed),
         }
         curves = {}
+        if s["rest_speed"] > 0.0:
+            rep_all, acc_all, _ = self._angles(P, Rr, s, lay, L, width)
+            info.update(repose_angle_all_spheres=float(rep_all.angle),
+                        accumulation_angle_all_spheres=float(acc_all.angle))
         if angles is not None:
             info.update(angles.info())
             curves["angles_during_flow"] = np.array(angles.series, float).reshape(-1, 4)
@@ -410,14 +425,19 @@ class SeedBox(SettingsMixin):
                     "accumulation_angle": angle_figure_png(accum)},
             curves=curves, info=info)
 
-    def _angles(self, P, Rr, s, lay, L, width):
+    def _angles(self, P, Rr, s, lay, L, width, V=None):
         """(repose, accumulation, in_box mask) of a state: the slope in the box and the pile
-        above the disk's rim (:func:`dem.measure_pile_angle` results); RuntimeError if either
-        cannot be measured."""
+        above the disk's rim (:func:`dem.measure_pile_angle` results), on the spheres at rest
+        (slower than ``rest_speed``; all when V, the sphere velocities, is None or the
+        setting is 0); in_box marks every sphere in the box, at rest or not.  RuntimeError
+        if either angle cannot be measured."""
         in_box = ((P[:, 0] >= 0) & (P[:, 0] <= L) & (np.abs(P[:, 1]) <= 0.5 * width)
                   & (P[:, 2] >= 0))
+        rest = (np.ones(P.shape[0], bool) if V is None or not s["rest_speed"] > 0.0 else
+                np.einsum("ij,ij->i", V, V) < s["rest_speed"] ** 2)
+        slope = in_box & rest
         try:
-            repose = measure_pile_angle(P[in_box], Rr[in_box], pixel_size=s["pixel_size"],
+            repose = measure_pile_angle(P[slope], Rr[slope], pixel_size=s["pixel_size"],
                                         azimuths=(90.0,), axis_center=(0.0, 0.0), kind="slope",
                                         apex_exclude=s["apex_exclude"],
                                         toe_exclude=s["toe_exclude"],
@@ -428,7 +448,7 @@ class SeedBox(SettingsMixin):
         rim_top = lay["disk_z"] + s["rim_height"]
         rho = np.hypot(P[:, 0] - lay["funnel_x"], P[:, 1])
         on_disk = ((rho <= 0.5 * s["disk_diameter"] + 2.0 * Rr) & (P[:, 2] + Rr > rim_top)
-                   & (P[:, 2] < lay["funnel_bottom_z"]))
+                   & (P[:, 2] < lay["funnel_bottom_z"]) & rest)
         if on_disk.sum() < 5:
             raise RuntimeError(f"{self.name}: no pile above the disk's rim ({int(on_disk.sum())} "
                                "spheres); too few seeds ran out of the box to fill the disk")
@@ -472,7 +492,7 @@ class _AngleStop:
         t0 = time.perf_counter()
         try:
             rep, acc, in_box = self.test._angles(sim.positions, sim.radii, s, self.lay, self.L,
-                                                 self.width)
+                                                 self.width, sim.velocities)
             row = (t, float(rep.angle), float(acc.angle), in_box.sum() / self.k)
         except RuntimeError:
             row = (t, math.nan, math.nan, math.nan)

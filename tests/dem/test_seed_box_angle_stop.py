@@ -21,7 +21,7 @@ class Scripted:
     def __init__(self, script, k=2):
         self.script, self.k = script, k
 
-    def _angles(self, P, R, s, lay, L, width):
+    def _angles(self, P, R, s, lay, L, width, V=None):
         rep, acc, n_box = self.script(self.now)
         if rep is None:
             raise RuntimeError("no pile above the rim")
@@ -33,7 +33,7 @@ def first_stop(script, t_end=3.0, **over):
     """Drive the tracker at checks every 0.01 s; the time it fires (or None) and itself."""
     test = Scripted(script)
     stop = _AngleStop(test, {**SETTINGS, **over}, {}, 0.1, 0.05, t_pull=0.0, spheres_per_seed=2)
-    sim = SimpleNamespace(time=0.0, positions=None, radii=None)
+    sim = SimpleNamespace(time=0.0, positions=None, radii=None, velocities=None)
     for i in range(1, int(round(t_end / 0.01)) + 1):
         sim.time = test.now = i * 0.01
         if stop(sim):
