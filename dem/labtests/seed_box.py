@@ -401,16 +401,15 @@ class SeedBox(SettingsMixin):
             "seeds_spilled": count(below_disk) + sim.stats.removed // k,
             "seeds_removed": float(sim.stats.removed // k),
             "accumulation_pile_height": float(np.mean([v.height for v in accum.views])),
-            "spheres_moving_at_end": float(np.sum(np.einsum("ij,ij->i", V, V)
-                                                  >= s["rest_speed"] ** 2))
-            if s["rest_speed"] > 0.0 else 0.0,
             "seed": float(seed),
         }
         curves = {}
         if s["rest_speed"] > 0.0:
             rep_all, acc_all, _ = self._angles(P, Rr, s, lay, L, width)
             info.update(repose_angle_all_spheres=float(rep_all.angle),
-                        accumulation_angle_all_spheres=float(acc_all.angle))
+                        accumulation_angle_all_spheres=float(acc_all.angle),
+                        spheres_moving_at_end=float(np.sum(np.einsum("ij,ij->i", V, V)
+                                                           >= s["rest_speed"] ** 2)))
         if angles is not None:
             info.update(angles.info())
             curves["angles_during_flow"] = np.array(angles.series, float).reshape(-1, 4)

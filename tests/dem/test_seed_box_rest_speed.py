@@ -72,8 +72,9 @@ def test_a_run_at_rest_speed_reports_the_reading_on_every_sphere_too():
     assert rest.info["steps"] == off.info["steps"]
     assert rest.info["accumulation_angle_all_spheres"] == off.responses["accumulation_angle"]
     assert rest.info["repose_angle_all_spheres"] == off.responses["repose_angle"]
-    assert rest.info["spheres_moving_at_end"] > 0 and off.info["spheres_moving_at_end"] == 0
+    assert rest.info["spheres_moving_at_end"] > 0
     assert "accumulation_angle_all_spheres" not in off.info
+    assert "spheres_moving_at_end" not in off.info
 
 
 def test_rest_speed_must_not_be_negative():
