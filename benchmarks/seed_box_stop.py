@@ -17,6 +17,8 @@ Command line (from the repository root; two of these side by side on 2 cores)::
         --points "0.1,0.09;0.3,0.09;0.3,0.01" --seeds 1,2,3,4,5,6,7,8
     .venv/bin/python benchmarks/seed_box_stop.py --device medium --points "0.3,0.09" \
         --seeds 1,2,3,4,5,6,7,8
+    .venv/bin/python benchmarks/seed_box_stop.py --preset full --points "0.3,0.09" \
+        --seeds 1,3,5,7 --rest-speed 0.1 --save DIR     # the angles on the seeds at rest
 """
 from __future__ import annotations
 
