@@ -408,8 +408,7 @@ class SeedBox(SettingsMixin):
             rep_all, acc_all, _ = self._angles(P, Rr, s, lay, L, width)
             info.update(repose_angle_all_spheres=float(rep_all.angle),
                         accumulation_angle_all_spheres=float(acc_all.angle),
-                        spheres_moving_at_end=float(np.sum(np.einsum("ij,ij->i", V, V)
-                                                           >= s["rest_speed"] ** 2)))
+                        spheres_moving_at_end=float(np.sum(~_at_rest(V, s))))
         if angles is not None:
             info.update(angles.info())
             curves["angles_during_flow"] = np.array(angles.series, float).reshape(-1, 4)
@@ -432,8 +431,7 @@ class SeedBox(SettingsMixin):
         if either angle cannot be measured."""
         in_box = ((P[:, 0] >= 0) & (P[:, 0] <= L) & (np.abs(P[:, 1]) <= 0.5 * width)
                   & (P[:, 2] >= 0))
-        rest = (np.ones(P.shape[0], bool) if V is None or not s["rest_speed"] > 0.0 else
-                np.einsum("ij,ij->i", V, V) < s["rest_speed"] ** 2)
+        rest = np.ones(P.shape[0], bool) if V is None else _at_rest(V, s)
         slope = in_box & rest
         try:
             repose = measure_pile_angle(P[slope], Rr[slope], pixel_size=s["pixel_size"],
@@ -522,6 +520,13 @@ class _AngleStop:
                 "angle_stop_accumulation": f[2] if f else nan,
                 "angle_measurements": float(len(self.series)),
                 "angle_measure_seconds": self.measure_seconds}
+
+
+def _at_rest(V, s):
+    """Spheres slower than ``rest_speed`` (all of them when the setting is 0)."""
+    if not s["rest_speed"] > 0.0:
+        return np.ones(V.shape[0], bool)
+    return np.einsum("ij,ij->i", V, V) < s["rest_speed"] ** 2
 
 
 def _surface_height(P, R, length, width, px) -> float:

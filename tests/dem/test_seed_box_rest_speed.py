@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from dem.errors import DemInputError
 from dem.labtests import SeedBox
 from tests.dem.test_measure import cone_of_spheres
 
@@ -35,8 +36,7 @@ def built_state(box):
     xs = 0.6 * L
     sliding = np.c_[xs + 0.0012 * (k % 4), 0.0012 * (k // 4),
                     np.full(12, 0.005 + (L - xs) * np.tan(np.radians(35.0)) + 0.003)]
-    P = np.r_[x[:, None] * [1, 0, 0] + y[:, None] * [0, 1, 0] + z[:, None] * [0, 0, 1],
-              pile, rolling, sliding]
+    P = np.r_[np.c_[x, y, z], pile, rolling, sliding]
     V = np.zeros_like(P)
     V[-24:-12] = (-0.5, 0.0, -0.3)      # down the flank
     V[-12:] = (0.2, 0.0, -0.14)         # down the slope
@@ -78,5 +78,5 @@ def test_a_run_at_rest_speed_reports_the_reading_on_every_sphere_too():
 
 
 def test_rest_speed_must_not_be_negative():
-    with pytest.raises(Exception, match="rest_speed"):
+    with pytest.raises(DemInputError, match=r"rest_speed = -0.1 is outside the allowed range \[0, inf\) m/s"):
         SeedBox(fidelity="reduced", rest_speed=-0.1)
