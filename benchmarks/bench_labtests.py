@@ -25,6 +25,8 @@ Command lines (from the repository root)::
     .venv/bin/python benchmarks/bench_labtests.py --tests cylinder_lift --fidelity full --threads 2
     .venv/bin/python benchmarks/bench_labtests.py --tests seed_box --fidelity reduced --threads 1 \
         --skin 0.5,1,1.5       # the Verlet skin: same responses, fewer list rebuilds
+    .venv/bin/python benchmarks/bench_labtests.py --tests seed_box --fidelity full --threads 2 \
+        --set shear_modulus_scale=0.1 --skin 1,2   # a reduction's time
 """
 from __future__ import annotations
 
@@ -40,6 +42,7 @@ import numba  # noqa: E402
 
 from dem.labtests import CylinderLift, SeedBox  # noqa: E402
 from dem.labtests import cylinder_lift, seed_box  # noqa: E402
+from seed_box_devices import parse_settings  # noqa: E402  (this folder is on the path as the script's)
 
 TESTS = {"cylinder_lift": CylinderLift, "seed_box": SeedBox}
 PRESETS = {"cylinder_lift": cylinder_lift.PRESETS, "seed_box": seed_box.PRESETS}
@@ -61,7 +64,11 @@ def main(argv=None):
     ap.add_argument("--no-warmup", action="store_true")
     ap.add_argument("--skin", default=None,
                     help="skin_factor values to compare, comma separated (default: the test's)")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="a setting over the preset (SI), e.g. shear_modulus_scale=0.1; "
+                    "repeatable")
     args = ap.parse_args(argv)
+    over = parse_settings(args.set)
     names = [t.strip() for t in args.tests.split(",") if t.strip()]
     fids = [f.strip() for f in args.fidelity.split(",") if f.strip()]
     for name in names:
@@ -72,6 +79,8 @@ def main(argv=None):
             ap.error(f"--fidelity: {fid!r} is not a preset of {', '.join(names)}; presets: "
                      + ", ".join(sorted({p for n in names for p in PRESETS[n]})))
     threads = args.threads or numba.get_num_threads()
+    if over:
+        print(f"# settings over the presets: {over}")
     print(f"# bench_labtests: {platform.node()} {os.cpu_count()} cores, numba {numba.__version__} "
           f"({numba.config.THREADING_LAYER}), threads {threads}, load average "
           f"{' '.join(f'{x:.2f}' for x in os.getloadavg())}")
@@ -93,7 +102,7 @@ def main(argv=None):
     for fid, name, skin in [(f, n, k) for f in fids for n in names for k in skins]:
         if fid not in PRESETS[name]:
             continue                          # e.g. "small": a seed-box preset only
-        extra = {} if skin is None else {"skin_factor": skin}
+        extra = {**over, **({} if skin is None else {"skin_factor": skin})}
         test = TESTS[name](fidelity=fid, threads=threads, **extra)
         res = test.run({}, seed=args.seed)
         i = res.info

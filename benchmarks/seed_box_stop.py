@@ -19,6 +19,10 @@ Command line (from the repository root; two of these side by side on 2 cores)::
         --seeds 1,2,3,4,5,6,7,8
     .venv/bin/python benchmarks/seed_box_stop.py --preset full --points "0.3,0.09" \
         --seeds 1,3,5,7 --rest-speed 0.1 --save DIR     # the angles on the seeds at rest
+    .venv/bin/python benchmarks/seed_box_stop.py --preset full --set shear_modulus_scale=0.1 \
+        --points "0.3,0.09" --seeds 1,3,5,7 --rest-speed 0.1   # a reduction against full
+    .venv/bin/python benchmarks/seed_box_stop.py --preset full --variants "1,0.3,2;2,0.3,5" \
+        --replay docs/validation/seed_box_stop/full_0.3_0.09_seed*.csv   # other rules, no runs
 """
 from __future__ import annotations
 
@@ -35,7 +39,7 @@ import numpy as np  # noqa: E402
 
 from dem.labtests import SeedBox  # noqa: E402
 from dem.labtests.seed_box import PRESETS, _AngleStop  # noqa: E402
-from seed_box_devices import DEVICES  # noqa: E402  (this folder is on the path as the script's)
+from seed_box_devices import DEVICES, parse_settings  # noqa: E402  (this folder is on the path as the script's)
 
 
 class _Replay:
@@ -74,6 +78,40 @@ def last_readings_mean(series, n):
     return float(a[-n:, 2].mean())
 
 
+def replay_saved(paths, variants_arg, preset):
+    """Per saved series: where each variant fires, how early and how far off the last reading."""
+    s = SeedBox(fidelity=preset, angle_stop="record").settings
+    variants = [tuple(float(v) for v in p.split(",")) for p in variants_arg.split(";")]
+    print(f"# seed_box_stop --replay: {len(paths)} series; the angles at the stop against the "
+          "series' last reading (t / early by / d_rep / d_acc)")
+    fired = {v: [] for v in variants}
+    for path in paths:
+        a = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+        last = a[-1]
+        cells = []
+        for v in variants:
+            f = replay([tuple(r) for r in a], s, *v)
+            if f is None:
+                cells.append("never")
+                continue
+            fired[v].append((last[0] - f[0], f[1] - last[1], f[2] - last[2]))
+            cells.append(f"{f[0]:.2f} / {last[0] - f[0]:.2f} / {f[1] - last[1]:+.2f} / "
+                         f"{f[2] - last[2]:+.2f}")
+        print(f"{os.path.basename(path)}: last reading {last[0]:.2f} s; "
+              + "; ".join(f"[{v[0]:g} deg, {v[1]:g} s, {v[2]:g}] {c}"
+                          for v, c in zip(variants, cells)))
+    for v, got in fired.items():
+        if not got:
+            print(f"#   [{v[0]:g} deg, {v[1]:g} s, {v[2]:g} seeds]: fired in none of {len(paths)}")
+            continue
+        g = np.array(got)
+        print(f"#   [{v[0]:g} deg, {v[1]:g} s, {v[2]:g} seeds]: fired in {len(g)} of {len(paths)}; "
+              f"early by {g[:, 0].mean():.2f} s on average, at most {g[:, 0].max():.2f} s; repose "
+              f"off by at most {np.abs(g[:, 1]).max():.2f}, accumulation by at most "
+              f"{np.abs(g[:, 2]).max():.2f} deg")
+    return 0
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--preset", default="full_device")
@@ -90,15 +128,26 @@ def main(argv=None):
                     help="the seed box's rest_speed (m/s): measure the angles on the spheres "
                     "slower than this only, during the flow and at the end; each run then also "
                     "prints its final angles on every sphere")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="a seed-box setting over the preset or device (SI), e.g. "
+                    "shear_modulus_scale=0.1; repeatable")
+    ap.add_argument("--replay", nargs="+", default=None, metavar="CSV",
+                    help="run nothing: replay series saved by --save through --variants "
+                    "(the angles compared with each series' last reading)")
     args = ap.parse_args(argv)
+    if args.replay:
+        return replay_saved(args.replay, args.variants, args.preset)
+    extra = parse_settings(args.set)
     if args.device:
         preset, over = DEVICES[args.device]
-        box = SeedBox(fidelity={**PRESETS[preset], **over}, threads=args.threads,
+        box = SeedBox(fidelity={**PRESETS[preset], **over, **extra}, threads=args.threads,
                       angle_stop="record", rest_speed=args.rest_speed)
         args.preset = f"{preset} + {over} (device {args.device})"
     else:
-        box = SeedBox(fidelity=args.preset, threads=args.threads, angle_stop="record",
-                      rest_speed=args.rest_speed)
+        box = SeedBox(fidelity={**PRESETS[args.preset], **extra}, threads=args.threads,
+                      angle_stop="record", rest_speed=args.rest_speed)
+    if extra:
+        args.preset = f"{args.preset} + {extra}"
     s = box.settings
     seeds = [int(x) for x in args.seeds.split(",")]
     points = [tuple(float(v) for v in p.split(",")) for p in args.points.split(";")]
@@ -136,6 +185,10 @@ def main(argv=None):
                 print(f"#   the same end on every sphere: repose {every[-1][0]:.2f}, accumulation "
                       f"{every[-1][1]:.2f} deg ({i['spheres_moving_at_end']:.0f} spheres faster "
                       f"than {args.rest_speed:g} m/s left out above)", flush=True)
+            print(f"#   fill {i['fill_time']:.2f} s simulated ({'settled' if i['fill_settled'] else 'at its cap'}) to "
+                  f"{1e3 * i['fill_height']:.1f} mm, "
+                  f"{i['steps']:.0f} steps of {i['time_step']:.3g} s, {i['list_rebuilds']:.0f} list "
+                  f"builds, engine {i['engine_seconds']:.0f} s", flush=True)
             # what held the rule at the end: the last window's moves (the smallest over the
             # run's windows would also do; the last is what the kinetic-energy stop saw)
             a = np.array(series)
