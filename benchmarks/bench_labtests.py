@@ -40,6 +40,7 @@ sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
 import numba  # noqa: E402
 
+from dem.errors import DemInputError  # noqa: E402
 from dem.labtests import CylinderLift, SeedBox  # noqa: E402
 from dem.labtests import cylinder_lift, seed_box  # noqa: E402
 from seed_box_devices import parse_settings  # noqa: E402  (this folder is on the path as the script's)
@@ -103,7 +104,10 @@ def main(argv=None):
         if fid not in PRESETS[name]:
             continue                          # e.g. "small": a seed-box preset only
         extra = {**over, **({} if skin is None else {"skin_factor": skin})}
-        test = TESTS[name](fidelity=fid, threads=threads, **extra)
+        try:
+            test = TESTS[name](fidelity=fid, threads=threads, **extra)
+        except DemInputError as exc:
+            raise SystemExit(f"bench_labtests: {exc}") from None
         res = test.run({}, seed=args.seed)
         i = res.info
         target = TARGET_S.get((name, fid))       # the small seed box has no target

@@ -37,6 +37,7 @@ sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
 import numpy as np  # noqa: E402
 
+from dem.errors import DemInputError  # noqa: E402
 from dem.labtests import SeedBox  # noqa: E402
 from dem.labtests.seed_box import PRESETS, _AngleStop  # noqa: E402
 from seed_box_devices import DEVICES, parse_settings  # noqa: E402  (this folder is on the path as the script's)
@@ -138,14 +139,16 @@ def main(argv=None):
     if args.replay:
         return replay_saved(args.replay, args.variants, args.preset)
     extra = parse_settings(args.set)
-    if args.device:
-        preset, over = DEVICES[args.device]
+    if not args.device and args.preset not in PRESETS:
+        ap.error(f"--preset: {args.preset!r} is not one of {', '.join(PRESETS)}")
+    preset, over = DEVICES[args.device] if args.device else (args.preset, {})
+    try:
         box = SeedBox(fidelity={**PRESETS[preset], **over, **extra}, threads=args.threads,
                       angle_stop="record", rest_speed=args.rest_speed)
+    except DemInputError as exc:
+        raise SystemExit(f"seed_box_stop: {exc}") from None
+    if args.device:
         args.preset = f"{preset} + {over} (device {args.device})"
-    else:
-        box = SeedBox(fidelity={**PRESETS[args.preset], **extra}, threads=args.threads,
-                      angle_stop="record", rest_speed=args.rest_speed)
     if extra:
         args.preset = f"{args.preset} + {extra}"
     s = box.settings
