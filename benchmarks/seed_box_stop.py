@@ -79,15 +79,32 @@ def last_readings_mean(series, n):
     return float(a[-n:, 2].mean())
 
 
-def replay_saved(paths, variants_arg, preset):
+def parse_variants(text):
+    """--variants: 'tolerance,window,loss' triples separated by ';'."""
+    try:
+        out = [tuple(float(v) for v in p.split(",")) for p in text.split(";")]
+    except ValueError:
+        out = []
+    if not out or any(len(v) != 3 for v in out):
+        raise SystemExit(f"--variants: {text!r} is not 'tolerance deg,window s,box loss seeds' "
+                         "triples separated by ';'")
+    return out
+
+
+def replay_saved(paths, variants, preset):
     """Per saved series: where each variant fires, how early and how far off the last reading."""
     s = SeedBox(fidelity=preset, angle_stop="record").settings
-    variants = [tuple(float(v) for v in p.split(",")) for p in variants_arg.split(";")]
     print(f"# seed_box_stop --replay: {len(paths)} series; the angles at the stop against the "
           "series' last reading (t / early by / d_rep / d_acc)")
     fired = {v: [] for v in variants}
     for path in paths:
-        a = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+        try:
+            a = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+        except (OSError, ValueError) as exc:
+            raise SystemExit(f"--replay: {path}: not a series saved by --save ({exc})") from None
+        if a.shape[1] != 4 or not len(a):
+            raise SystemExit(f"--replay: {path}: expected the 4 columns t_after_pull_s, "
+                             f"repose_deg, accumulation_deg, seeds_in_box, got {a.shape[1]}")
         last = a[-1]
         cells = []
         for v in variants:
@@ -136,11 +153,12 @@ def main(argv=None):
                     help="run nothing: replay series saved by --save through --variants "
                     "(the angles compared with each series' last reading)")
     args = ap.parse_args(argv)
-    if args.replay:
-        return replay_saved(args.replay, args.variants, args.preset)
-    extra = parse_settings(args.set)
     if not args.device and args.preset not in PRESETS:
         ap.error(f"--preset: {args.preset!r} is not one of {', '.join(PRESETS)}")
+    variants = parse_variants(args.variants)
+    if args.replay:
+        return replay_saved(args.replay, variants, args.preset)
+    extra = parse_settings(args.set)
     preset, over = DEVICES[args.device] if args.device else (args.preset, {})
     try:
         box = SeedBox(fidelity={**PRESETS[preset], **over, **extra}, threads=args.threads,
@@ -154,7 +172,6 @@ def main(argv=None):
     s = box.settings
     seeds = [int(x) for x in args.seeds.split(",")]
     points = [tuple(float(v) for v in p.split(",")) for p in args.points.split(";")]
-    variants = [tuple(float(v) for v in p.split(",")) for p in args.variants.split(";")]
     print(f"# seed_box_stop: preset {args.preset}, {box.n_seeds} seeds, threads {args.threads}, "
           f"flow cap {s['flow_time_cap']} s, measured every {s['angle_check_interval']} s; "
           f"the run's own rule: tolerance {s['angle_stop_tolerance']} deg, window "
