@@ -262,15 +262,19 @@ def _seed_impact(fraction, on_wall):
 
 
 @pytest.mark.parametrize("on_wall", [True, False], ids=["seed-wall", "seed-seed"])
-def test_seed_impact_is_resolved_at_40_percent_of_the_rayleigh_time(on_wall):
+@pytest.mark.parametrize("fraction,min_steps,rel", [(0.4, 15, 0.015), (0.8, 8, 0.025)])
+def test_seed_impact_is_resolved_at_a_large_fraction_of_the_rayleigh_time(on_wall, fraction,
+                                                                          min_steps, rel):
     """The Rayleigh time of a clump's smallest member ignores that the member carries a
     share of the whole seed: a seed's impact lasts far longer than that time.  At 40 % of it
     the impact still takes more than 15 steps and its outcome stays within 1.5 % of a step
-    20 times smaller (measured: -1.0 % on the wall, -0.8 % seed on seed)."""
+    20 times smaller (measured: -0.9 % on the wall, -0.8 % seed on seed); at 80 %, 9 steps and
+    within 2.5 % (measured: -1.5 % and -1.8 %).  A free sphere of that radius is not: at 80 %
+    it gains energy at 2-3 m/s (benchmarks/step_fraction_impacts.py)."""
     ref, n_ref = _seed_impact(0.02, on_wall)
-    out, n = _seed_impact(0.4, on_wall)
-    assert n >= 15 and n_ref >= 15 * 20
-    assert out == pytest.approx(ref, rel=0.015)
+    out, n = _seed_impact(fraction, on_wall)
+    assert n >= min_steps and n_ref >= 15 * 20
+    assert out == pytest.approx(ref, rel=rel)
 
 
 @pytest.mark.parametrize("theta_deg,moves", [(20.0, False), (35.0, True)])
