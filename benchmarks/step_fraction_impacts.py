@@ -35,31 +35,15 @@ import dem  # noqa: E402
 from dem.errors import DemInputError  # noqa: E402
 from dem.labtests import SeedBox  # noqa: E402
 from dem.labtests.seeds import draw_orientations  # noqa: E402
+from dem.labtests.settings import add_seed_and_wall  # noqa: E402
 
 REFERENCE_FRACTION = 0.02
-
-
-def _materials(sim, s):
-    seed = sim.add_material("seed", density=s["seed_density"],
-                            shear_modulus=s["seed_shear_modulus"] * s["shear_modulus_scale"],
-                            poisson=s["seed_poisson"])
-    wall = sim.add_material("plexiglass", density=s["wall_density"],
-                            shear_modulus=s["wall_shear_modulus"], poisson=s["wall_poisson"])
-    sim.set_interaction(seed, seed, restitution=s["restitution_seed_seed"],
-                        friction=s["friction_seed_seed"],
-                        rolling_friction=s["rolling_friction_seed_seed"],
-                        rolling_model=s["rolling_model"], rolling_lever=s["rolling_lever"])
-    sim.set_interaction(seed, wall, restitution=s["restitution_seed_wall"],
-                        friction=s["friction_seed_wall"],
-                        rolling_friction=s["rolling_friction_seed_wall"],
-                        rolling_model=s["rolling_model"], rolling_lever=s["rolling_lever"])
-    return seed, wall
 
 
 def impact(s, template, body, target, q, v, spin, fraction):
     """One impact; returns (rebound, kinetic energy after / before)."""
     sim = dem.Simulation(gravity=(0.0, 0.0, 0.0), threads=1)
-    seed, wall = _materials(sim, s)
+    seed, wall = add_seed_and_wall(sim, s, "plexiglass")
     if body == "seed":
         r = template.bounding_radius
         shift = (0.3 * r, 0.2 * r)          # off-centre, so the bodies also turn

@@ -52,6 +52,7 @@ from dem.labtests.settings import (
     CONTACT_PARAMETERS,
     Setting,
     SettingsMixin,
+    add_seed_and_wall,
     common,
     contact_settings,
     rolling_settings,
@@ -168,19 +169,7 @@ class CylinderLift(SettingsMixin):
         template = model.template(self.name)
 
         sim = dem.Simulation(gravity=(0.0, 0.0, -9.81), threads=s["threads"])
-        seed_mat = sim.add_material("seed", density=s["seed_density"],
-                                    shear_modulus=s["seed_shear_modulus"] * s["shear_modulus_scale"],
-                                    poisson=s["seed_poisson"])
-        steel = sim.add_material("steel", density=s["wall_density"],
-                                 shear_modulus=s["wall_shear_modulus"], poisson=s["wall_poisson"])
-        sim.set_interaction(seed_mat, seed_mat, restitution=s["restitution_seed_seed"],
-                            friction=s["friction_seed_seed"],
-                            rolling_friction=s["rolling_friction_seed_seed"],
-                            rolling_model=s["rolling_model"], rolling_lever=s["rolling_lever"])
-        sim.set_interaction(seed_mat, steel, restitution=s["restitution_seed_wall"],
-                            friction=s["friction_seed_wall"],
-                            rolling_friction=s["rolling_friction_seed_wall"],
-                            rolling_lever=s["rolling_lever"])
+        seed_mat, steel = add_seed_and_wall(sim, s, "steel")
 
         # 1. seeds: the smallest count whose mass reaches the target
         target = s["seed_mass"] * s["mass_scale"]

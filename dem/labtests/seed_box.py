@@ -91,6 +91,7 @@ from dem.labtests.settings import (
     CONTACT_PARAMETERS,
     Setting,
     SettingsMixin,
+    add_seed_and_wall,
     common,
     contact_settings,
     rolling_settings,
@@ -318,19 +319,7 @@ class SeedBox(SettingsMixin):
                 f"({model.largest_length / s['box_width']:.3g}, 1]")
 
         sim = dem.Simulation(gravity=(0.0, 0.0, -9.81), threads=s["threads"])
-        seed_mat = sim.add_material("seed", density=s["seed_density"],
-                                    shear_modulus=s["seed_shear_modulus"] * s["shear_modulus_scale"],
-                                    poisson=s["seed_poisson"])
-        wall = sim.add_material("plexiglass", density=s["wall_density"],
-                                shear_modulus=s["wall_shear_modulus"], poisson=s["wall_poisson"])
-        sim.set_interaction(seed_mat, seed_mat, restitution=s["restitution_seed_seed"],
-                            friction=s["friction_seed_seed"],
-                            rolling_friction=s["rolling_friction_seed_seed"],
-                            rolling_model=s["rolling_model"], rolling_lever=s["rolling_lever"])
-        sim.set_interaction(seed_mat, wall, restitution=s["restitution_seed_wall"],
-                            friction=s["friction_seed_wall"],
-                            rolling_friction=s["rolling_friction_seed_wall"],
-                            rolling_lever=s["rolling_lever"])
+        seed_mat, wall = add_seed_and_wall(sim, s, "plexiglass")
 
         scales = draw_scales(model, n, seeds[0])
         quats = draw_orientations(n, seeds[1])

@@ -348,6 +348,26 @@ def check_axes(test: str, s: dict):
                             f"{s['seed_thickness']!r} m)")
 
 
+def add_seed_and_wall(sim, s: dict, wall_name: str):
+    """The seed's and the device's materials and their two interactions, from a test's
+    resolved settings (``seed_*`` with ``shear_modulus_scale``, ``wall_*``, the seed-seed and
+    seed-wall contact parameters, ``rolling_model``, ``rolling_lever``); returns (seed, wall)."""
+    seed = sim.add_material("seed", density=s["seed_density"],
+                            shear_modulus=s["seed_shear_modulus"] * s["shear_modulus_scale"],
+                            poisson=s["seed_poisson"])
+    wall = sim.add_material(wall_name, density=s["wall_density"],
+                            shear_modulus=s["wall_shear_modulus"], poisson=s["wall_poisson"])
+    sim.set_interaction(seed, seed, restitution=s["restitution_seed_seed"],
+                        friction=s["friction_seed_seed"],
+                        rolling_friction=s["rolling_friction_seed_seed"],
+                        rolling_model=s["rolling_model"], rolling_lever=s["rolling_lever"])
+    sim.set_interaction(seed, wall, restitution=s["restitution_seed_wall"],
+                        friction=s["friction_seed_wall"],
+                        rolling_friction=s["rolling_friction_seed_wall"],
+                        rolling_lever=s["rolling_lever"])
+    return seed, wall
+
+
 def sort_while_running(sim, interval: float):
     """Renumber sim's particles spatially every `interval` s of simulated time (0: never)."""
     if interval > 0:
