@@ -138,9 +138,9 @@ SETTINGS: dict[str, Setting] = {
     # time_step_fraction 0.4, the top of SPEC's "typically 10-40 %": the Rayleigh time of a
     # clump's smallest member ignores that it carries a share of the whole seed; a seed's
     # impact still takes 18 steps and its outcome is within 1 % of a 20 times smaller step
-    # (tests/dem/test_clumps.py::test_seed_impact_is_resolved_at_a_large_fraction_of_the_rayleigh_time)
-    # (80 % holds the angles at full fidelity where measured, not yet at all three points:
-    # docs/validation/seed-box-full-scale.md, "A longer step")
+    # (tests/dem/test_clumps.py::test_seed_impact_is_resolved_at_a_large_fraction_of_the_rayleigh_time).
+    # 80 % held the angles at full fidelity at two of issue 21's three points, so it is not
+    # the default yet (docs/validation/seed-box-full-scale.md, "A longer step").
     **common("count_scale", "shear_modulus_scale", "time_step_fraction", "settle_speed",
              "check_interval", time_step_fraction=0.4),
     "fill_time_cap": Setting(1.0, "s", "longest simulated time for the fill to settle"),

@@ -270,7 +270,8 @@ def test_seed_impact_is_resolved_at_a_large_fraction_of_the_rayleigh_time(on_wal
     the impact still takes more than 15 steps and its outcome stays within 1.5 % of a step
     20 times smaller (measured: -0.9 % on the wall, -0.8 % seed on seed); at 80 %, 9 steps and
     within 2.5 % (measured: -1.5 % and -1.8 %).  A free sphere of that radius is not: at 80 %
-    it gains energy at 2-3 m/s (benchmarks/step_fraction_impacts.py)."""
+    its rebound is 0.53 too high at 2 m/s and it gains energy at 3 m/s
+    (benchmarks/step_fraction_impacts.py)."""
     ref, n_ref = _seed_impact(0.02, on_wall)
     out, n = _seed_impact(fraction, on_wall)
     assert n >= min_steps and n_ref >= 15 * 20
