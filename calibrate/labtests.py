@@ -244,6 +244,10 @@ def make_labtest(name: str, settings: dict | None = None, context: dict | None =
         raise UserError(f"lab test {name!r} refused its settings: {text}") from None
 
 
+# settings of how a run is executed, not of what it simulates: left out of the plan's check
+RUNTIME_SETTINGS = ("threads",)
+
+
 @dataclass(frozen=True)
 class LabTestRef:
     """A picklable, hashable recipe for a lab test: name and JSON of settings and context."""
@@ -273,5 +277,17 @@ class LabTestRef:
         """The lab test object (see :func:`make_labtest`)."""
         return make_labtest(self.name, self.settings, self.context)
 
+    def effective_settings(self) -> dict | None:
+        """The settings the built test runs with, presets and defaults resolved (JSON values;
+        ``threads`` left out: it does not say what is simulated), or None for a test that
+        does not expose a ``settings`` dict.  Recorded in a stage's plan, so that a resumed
+        study notices a default that changed in the code since its runs were made."""
+        resolved = getattr(self.build(), "settings", None)
+        if not isinstance(resolved, dict):
+            return None
+        kept = {k: v for k, v in resolved.items() if k not in RUNTIME_SETTINGS}
+        return json.loads(json.dumps(kept, sort_keys=True, default=str))
+
     def describe(self) -> dict:
-        return {"name": self.name, "settings": self.settings, "context": self.context}
+        return {"name": self.name, "settings": self.settings, "context": self.context,
+                "effective_settings": self.effective_settings()}

@@ -22,8 +22,9 @@ the next writer (which holds the lock, so no other writer can be using it) delet
 
 Resuming.  A run's identity is its key (hash of stage, SI parameters, replicate and seed;
 :func:`calibrate.study.run_key`).  :meth:`ResultStore.begin_stage` compares the stored plan
-with the new one: the same lab-test recipe and master seed, and every stored run still in the
-plan, means the stored runs are reused (a plan may grow: more replicates, more rows); anything
+with the new one: the same lab-test recipe (the settings the study gives, and every setting
+as the test resolved it from its presets and defaults, so that a default changed in the code is
+noticed too) and master seed, and every stored run still in the plan, means the stored runs are reused (a plan may grow: more replicates, more rows); anything
 else is a :class:`StoreMismatch` that lists what changed (a setting, a parameter of a row, a
 seed), so an edited study is never silently mixed with old results.
 
@@ -358,7 +359,17 @@ class ResultStore:
         planned = {r["key"]: r for r in plan["runs"]}
         problems: list[str] = []
         if old is not None:
-            problems += [f"lab test {d}" for d in _diff(old.get("labtest"), plan.get("labtest"))]
+            was, now = old.get("labtest"), plan.get("labtest")
+            if isinstance(was, dict) and isinstance(now, dict) and "effective_settings" not in was:
+                # a plan recorded before the resolved settings were: compare what it holds
+                now = {k: v for k, v in now.items() if k != "effective_settings"}
+            changed = _diff(was, now)
+            problems += [f"lab test {d}" for d in changed]
+            if (any(d.startswith("effective_settings.") for d in changed)
+                    and not any(d.startswith("settings.") for d in changed)):
+                problems.append("(a setting the study does not give, whose default in the lab "
+                                "test changed since these runs were made: to keep them, give "
+                                "the old value under labtest: settings:)")
             if old.get("master_seed") != plan.get("master_seed"):
                 problems.append(f"master seed: {old.get('master_seed')} -> {plan.get('master_seed')}")
         foreign = sorted((k for k in stored if k not in planned), key=lambda k: stored[k].name)

@@ -173,6 +173,37 @@ def test_resume_and_edited_study(tmp_path, study, specs, outcomes):
         assert store.begin_stage("response_surface", plan(study, edited)) == {}
 
 
+
+def test_a_changed_default_of_the_lab_test_is_not_mixed_with_stored_runs(tmp_path, study, specs,
+                                                                        outcomes, monkeypatch):
+    """A default the study does not give (the drop's spin_sd), changed in the code after the
+    runs were stored: the plan's resolved settings catch it, and the message says how to keep
+    the runs; a plan recorded without resolved settings (an older store) still resumes."""
+    from dem.labtests.drop import DropTest
+
+    out = tmp_path / "out"
+    with ResultStore(out) as store:
+        store.begin_stage("response_surface", plan(study, specs))
+        for s, o in zip(specs[:2], outcomes):
+            store.write(s, o)
+    assert plan(study, specs)["labtest"]["effective_settings"]["spin_sd"] == 5.0
+    assert "threads" not in plan(study, specs)["labtest"]["effective_settings"]
+    monkeypatch.setitem(DropTest.SETTINGS, "spin_sd", DropTest.SETTINGS["spin_sd"].but(default=2.0))
+    with ResultStore(out) as store:
+        with pytest.raises(StoreMismatch, match=r"lab test effective_settings.spin_sd: 5.0 -> 2.0; "
+                                                r"\(a setting the study does not give, whose "
+                                                r"default in the lab test changed"):
+            store.begin_stage("response_surface", plan(study, specs))
+    # the older plan format: no resolved settings recorded, nothing to compare them with
+    old = plan(study, specs)
+    del old["labtest"]["effective_settings"]
+    old_store = tmp_path / "old"
+    with ResultStore(old_store) as store:
+        store.begin_stage("response_surface", old)
+        store.write(specs[0], outcomes[0])
+    with ResultStore(old_store) as store:
+        assert set(store.begin_stage("response_surface", plan(study, specs))) == {specs[0].key}
+
 def test_export_command(tmp_path, study, specs, outcomes, capsys):
     out = tmp_path / "out"
     with ResultStore(out) as store:
