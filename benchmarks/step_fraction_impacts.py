@@ -20,6 +20,10 @@ The step is the Rayleigh time of the body in each simulation times the fraction,
 lab test, so the figures hold for any seed scale.  Command line::
 
     .venv/bin/python benchmarks/step_fraction_impacts.py --fractions 0.4,0.6,0.8,1.0
+    .venv/bin/python benchmarks/step_fraction_impacts.py --fractions 0.4,0.8 --set n_spheres=4
+
+The seed's volume over its smallest sphere's is printed: the seed box's default step is long
+(80 %) where that ratio is at least ``seed_box.LONG_STEP_MIN_VOLUME_RATIO``.
 """
 from __future__ import annotations
 
@@ -36,6 +40,7 @@ from dem.errors import DemInputError  # noqa: E402
 from dem.labtests import SeedBox  # noqa: E402
 from dem.labtests.seeds import draw_orientations  # noqa: E402
 from dem.labtests.settings import add_seed_and_wall  # noqa: E402
+from seed_box_devices import parse_settings  # noqa: E402  (this folder is on the path as the script's)
 
 REFERENCE_FRACTION = 0.02
 
@@ -78,7 +83,10 @@ def main(argv=None):
     ap.add_argument("--speeds", default="1,2,3", help="impact speeds (m/s)")
     ap.add_argument("--impacts", type=int, default=20, help="random orientations and spins per speed")
     ap.add_argument("--seed", type=int, default=7)
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="a seed box setting over the preset (SI), e.g. n_spheres=4; repeatable")
     a = ap.parse_args(argv)
+    over = parse_settings(a.set)
     try:
         fractions = [float(x) for x in a.fractions.split(",")]
         speeds = [float(x) for x in a.speeds.split(",")]
@@ -89,13 +97,15 @@ def main(argv=None):
         ap.exit(2, "step_fraction_impacts: --fractions must lie in (0, 1] (of the Rayleigh time), "
                    "--speeds be > 0 (m/s) and --impacts >= 1\n")
     try:
-        box = SeedBox(a.preset)
+        box = SeedBox(a.preset, **over)
     except (DemInputError, KeyError) as exc:
-        ap.exit(2, f"step_fraction_impacts: --preset {a.preset!r}: {exc}\n")
+        ap.exit(2, f"step_fraction_impacts: --preset {a.preset!r} {a.set}: {exc}\n")
     s = box.settings
     template = box.seed_model.template(box.name)
     print(f"# seed box preset {a.preset}: {template.n_spheres}-sphere seed, radii "
-          f"{', '.join(f'{x * 1e3:.3f}' for x in template.sphere_radii)} mm; G = "
+          f"{', '.join(f'{x * 1e3:.3f}' for x in template.sphere_radii)} mm (the seed's volume "
+          f"{template.volume / (4.0 / 3.0 * np.pi * template.sphere_radii.min() ** 3):.1f} times "
+          f"its smallest sphere's); G = "
           f"{s['seed_shear_modulus'] * s['shear_modulus_scale']:.3g} Pa; reference step "
           f"{REFERENCE_FRACTION} of the Rayleigh time; {a.impacts} impacts a speed")
     print("# body   target  v m/s  ref rebound  " + "  ".join(

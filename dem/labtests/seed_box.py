@@ -135,14 +135,8 @@ SETTINGS: dict[str, Setting] = {
     **seed_settings(_B),
     **wall_settings(PLEXIGLASS),
     **rolling_settings(_B),
-    # time_step_fraction 0.4, the top of SPEC's "typically 10-40 %": the Rayleigh time of a
-    # clump's smallest member ignores that it carries a share of the whole seed; a seed's
-    # impact still takes 18 steps and its outcome is within 1 % of a 20 times smaller step
-    # (tests/dem/test_clumps.py::test_seed_impact_is_resolved_at_a_large_fraction_of_the_rayleigh_time).
-    # 80 % held the angles at full fidelity at two of issue 21's three points, so it is not
-    # the default yet (docs/validation/seed-box-full-scale.md, "A longer step").
     **common("count_scale", "shear_modulus_scale", "time_step_fraction", "settle_speed",
-             "check_interval", time_step_fraction=0.4),
+             "check_interval"),
     "fill_time_cap": Setting(1.0, "s", "longest simulated time for the fill to settle"),
     "min_flow_time": Setting(0.2, "s", "the flow is not checked for a stop before this time "
                              "after the pull"),
@@ -171,6 +165,22 @@ SETTINGS: dict[str, Setting] = {
     **common("skin_factor", "sort_interval", "threads"),
     **contact_settings(_B),
 }
+# The step.  The Rayleigh time of a clump's smallest member ignores that the member carries a
+# share of the whole seed.  With Study B's 5-sphere seed an impact takes 9 steps at 80 % of
+# that time, its rebound on the wall is 2-4 % below a 20 times smaller step's over random
+# impacts (tests/dem/test_clumps.py::test_seed_impact_is_resolved_at_a_large_fraction_of_the_rayleigh_time),
+# and both angles stay within their run-to-run spread at issue 21's three points
+# (docs/validation/seed-box-full-scale.md, "A longer step").  The other seed models are
+# resolved worse at 80 % (4-6 % with 10 spheres, 6-24 % with 2, 3, 4 or 7; a free sphere gains
+# energy) and their angles are not measured there: they keep 40 %, the top of SPEC's
+# "typically 10-40 %" (benchmarks/step_fraction_impacts.py --set n_spheres=N).
+LONG_STEP_FRACTION, SHORT_STEP_FRACTION = 0.8, 0.4
+LONG_STEP_SPHERES = 5
+SETTINGS["time_step_fraction"] = SETTINGS["time_step_fraction"].but(
+    default=None, kind="float?",
+    meaning=f"fidelity: time step as a fraction of the Rayleigh time of the smallest element; "
+    f"None: {LONG_STEP_FRACTION} for the {LONG_STEP_SPHERES}-sphere seed (measured), "
+    f"{SHORT_STEP_FRACTION} for any other n_spheres")
 
 PRESETS: dict[str, dict] = {
     "full": {},
@@ -224,6 +234,9 @@ class SeedBox(SettingsMixin):
         self.seed_model = SeedModel(s["seed_length"], s["seed_width"], s["seed_thickness"],
                                     s["seed_volume_mean"], s["seed_volume_sd"], s["n_spheres"],
                                     s["volume_truncate"], s["keep_seed_mass"]).validate(self.name)
+        if s["time_step_fraction"] is None:
+            s["time_step_fraction"] = (LONG_STEP_FRACTION if s["n_spheres"] == LONG_STEP_SPHERES
+                                       else SHORT_STEP_FRACTION)
         big = self.seed_model.largest_length
         self._check_geometry(big)
         self.n_seeds = self._seed_count()

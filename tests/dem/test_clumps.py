@@ -261,8 +261,12 @@ def _seed_impact(fraction, on_wall):
     return abs(V[0, 2] if on_wall else V[1, 0] - V[0, 0]) / v0, touched
 
 
+# (fraction of the Rayleigh time, fewest steps an impact takes, largest relative error)
+SEED_IMPACT_CASES = [(0.4, 15, 0.015), (0.8, 8, 0.025)]
+
+
 @pytest.mark.parametrize("on_wall", [True, False], ids=["seed-wall", "seed-seed"])
-@pytest.mark.parametrize("fraction,min_steps,rel", [(0.4, 15, 0.015), (0.8, 8, 0.025)])
+@pytest.mark.parametrize("fraction,min_steps,rel", SEED_IMPACT_CASES)
 def test_seed_impact_is_resolved_at_a_large_fraction_of_the_rayleigh_time(on_wall, fraction,
                                                                           min_steps, rel):
     """The Rayleigh time of a clump's smallest member ignores that the member carries a
@@ -276,6 +280,22 @@ def test_seed_impact_is_resolved_at_a_large_fraction_of_the_rayleigh_time(on_wal
     out, n = _seed_impact(fraction, on_wall)
     assert n >= min_steps and n_ref >= 15 * 20
     assert out == pytest.approx(ref, rel=rel)
+
+
+def test_the_seed_box_takes_its_long_step_only_with_the_seed_checked_above():
+    """The seed box's default step (dem/labtests/seed_box.py) is long for the 5-sphere seed,
+    the one the impact test above checks at that fraction, and 40 % for any other."""
+    from dem.labtests import SeedBox, seed_box
+
+    assert seed_box.LONG_STEP_FRACTION in [f for f, _, _ in SEED_IMPACT_CASES]
+    assert seed_box.SHORT_STEP_FRACTION in [f for f, _, _ in SEED_IMPACT_CASES]
+    assert SeedBox().settings["time_step_fraction"] == seed_box.LONG_STEP_FRACTION
+    assert SeedBox().settings["n_spheres"] == seed_box.LONG_STEP_SPHERES == 5
+    for n in (1, 2, 4, 7, 10):
+        assert SeedBox(n_spheres=n).settings["time_step_fraction"] == seed_box.SHORT_STEP_FRACTION
+    assert SeedBox(n_spheres=10, time_step_fraction=0.8).settings["time_step_fraction"] == 0.8
+    assert SeedBox(time_step_fraction=0.4).settings["time_step_fraction"] == 0.4
+    assert SeedBox(fidelity="reduced").settings["time_step_fraction"] == 0.3
 
 
 @pytest.mark.parametrize("theta_deg,moves", [(20.0, False), (35.0, True)])

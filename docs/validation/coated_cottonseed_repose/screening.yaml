@@ -1,6 +1,6 @@
 # Study B's screening at full scale: studies/coated_cottonseed_repose.yaml up to its first
-# stage (the same runs, seeds and store), so that its report can be written before the later
-# stages have run.  docs/validation/seed-box-full-scale.md reads it.
+# stage (the same runs and seeds, at the step they were made with), so that its report can be
+# written before the later stages have run.  docs/validation/seed-box-full-scale.md reads it.
 #   calibrate run docs/validation/coated_cottonseed_repose/screening.yaml --workers 2
 name: coated cotton seed, repose and accumulation angles (Study B)
 description: >
@@ -25,7 +25,7 @@ labtest:
   wall: plexiglass
   settings: {n_seeds: 5272}
   responses: [repose_angle, accumulation_angle]
-fidelity: full
+fidelity: {time_step_fraction: 0.4}   # 40 % of the Rayleigh time, the step these runs were made with (the 5-sphere seed's default is 80 % now)
 measurements:
   repose_angle: {mean: 34.70, sd: 0.49, n: 10}
   accumulation_angle: {mean: 29.05, sd: 0.32, n: 10}

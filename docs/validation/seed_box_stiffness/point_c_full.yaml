@@ -26,7 +26,7 @@ labtest:
   wall: plexiglass
   settings: {n_seeds: 5272, angle_stop: record}
   responses: [repose_angle, accumulation_angle]
-fidelity: full
+fidelity: {time_step_fraction: 0.4}   # 40 % of the Rayleigh time, the step these runs were made with (the 5-sphere seed's default is 80 % now)
 measurements:
   repose_angle: {mean: 34.70, sd: 0.49, n: 10}
   accumulation_angle: {mean: 29.05, sd: 0.32, n: 10}

@@ -26,7 +26,7 @@ labtest:
   wall: plexiglass
   settings: {n_seeds: 5272, angle_stop: record}
   responses: [repose_angle, accumulation_angle]
-fidelity: {shear_modulus_scale: 0.1}   # the one change: seeds 10 times softer, steps 3.16 times longer
+fidelity: {shear_modulus_scale: 0.1, time_step_fraction: 0.4}   # the step of their full-stiffness twins; the one change: seeds 10 times softer, steps 3.16 times longer
 measurements:
   repose_angle: {mean: 34.70, sd: 0.49, n: 10}
   accumulation_angle: {mean: 29.05, sd: 0.32, n: 10}
