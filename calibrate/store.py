@@ -23,10 +23,11 @@ the next writer (which holds the lock, so no other writer can be using it) delet
 Resuming.  A run's identity is its key (hash of stage, SI parameters, replicate and seed;
 :func:`calibrate.study.run_key`).  :meth:`ResultStore.begin_stage` compares the stored plan
 with the new one: the same lab-test recipe (the settings the study gives, and every setting
-as the test resolved it from its presets and defaults, so that a default changed in the code is
-noticed too) and master seed, and every stored run still in the plan, means the stored runs are reused (a plan may grow: more replicates, more rows); anything
-else is a :class:`StoreMismatch` that lists what changed (a setting, a parameter of a row, a
-seed), so an edited study is never silently mixed with old results.
+as the test resolved it from its presets and defaults, so that a default changed in the code
+is noticed too) and master seed, and every stored run still in the plan, means the stored
+runs are reused (a plan may grow: more replicates, more rows); anything else is a
+:class:`StoreMismatch` that lists what changed (a setting, a parameter of a row, a seed), so
+an edited study is never silently mixed with old results.
 
 Per run the file holds: attributes key, stage, row, replicate, seed, status ("ok" or
 "failed"), reason, attempts, worker, started/finished (Unix time, s), wall_seconds, software

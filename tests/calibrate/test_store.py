@@ -173,7 +173,6 @@ def test_resume_and_edited_study(tmp_path, study, specs, outcomes):
         assert store.begin_stage("response_surface", plan(study, edited)) == {}
 
 
-
 def test_a_changed_default_of_the_lab_test_is_not_mixed_with_stored_runs(tmp_path, study, specs,
                                                                         outcomes, monkeypatch):
     """A default the study does not give (the drop's spin_sd), changed in the code after the
@@ -203,6 +202,7 @@ def test_a_changed_default_of_the_lab_test_is_not_mixed_with_stored_runs(tmp_pat
         store.write(specs[0], outcomes[0])
     with ResultStore(old_store) as store:
         assert set(store.begin_stage("response_surface", plan(study, specs))) == {specs[0].key}
+
 
 def test_export_command(tmp_path, study, specs, outcomes, capsys):
     out = tmp_path / "out"
