@@ -34,14 +34,12 @@ def test_every_test_satisfies_the_protocol(cls):
 @pytest.mark.parametrize("cls", ALL)
 def test_shared_settings_are_defined_once(cls):
     """A setting the tests share has one unit, kind and range everywhere (its default and,
-    for the drop test's step and threads, its wording are the test's own; the seed box's step
-    also takes None, a value it chooses from the seed model)."""
+    for the drop test's step and threads, its wording are the test's own; a test may also take
+    None for a value it chooses itself, as the seed box's step)."""
     for k, sp in cls.SETTINGS.items():
         if k in COMMON:
             c = COMMON[k]
-            kind = sp.kind.rstrip("?") if (cls.name, k) == ("seed_box", "time_step_fraction") \
-                else sp.kind
-            assert (sp.unit, kind, sp.lo, sp.hi, sp.lo_open, sp.hi_open, sp.choices) == \
+            assert (sp.unit, sp.kind.rstrip("?"), sp.lo, sp.hi, sp.lo_open, sp.hi_open, sp.choices) == \
                 (c.unit, c.kind, c.lo, c.hi, c.lo_open, c.hi_open, c.choices), (cls.name, k)
     # the seed, wall, rolling and performance settings every test has
     for k in ("seed_length", "seed_width", "seed_thickness", "wall_density",
