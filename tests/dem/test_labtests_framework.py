@@ -40,7 +40,7 @@ def test_shared_settings_are_defined_once(cls):
         if k in COMMON:
             c = COMMON[k]
             assert (sp.unit, sp.kind.rstrip("?"), sp.lo, sp.hi, sp.lo_open, sp.hi_open, sp.choices) == \
-                (c.unit, c.kind, c.lo, c.hi, c.lo_open, c.hi_open, c.choices), (cls.name, k)
+                (c.unit, c.kind.rstrip("?"), c.lo, c.hi, c.lo_open, c.hi_open, c.choices), (cls.name, k)
     # the seed, wall, rolling and performance settings every test has
     for k in ("seed_length", "seed_width", "seed_thickness", "wall_density",
               "wall_shear_modulus", "wall_poisson", "rolling_model", "rolling_lever",
