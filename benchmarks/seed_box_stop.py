@@ -19,6 +19,8 @@ Command line (from the repository root; two of these side by side on 2 cores)::
         --seeds 1,2,3,4,5,6,7,8
     .venv/bin/python benchmarks/seed_box_stop.py --preset full --points "0.3,0.09" \
         --seeds 1,3,5,7 --rest-speed 0.1 --save DIR     # the angles on the seeds at rest
+    .venv/bin/python benchmarks/seed_box_stop.py --preset full --points "0.3,0.09" \
+        --seeds 1,2 --rest-speed 0.1 --snapshots DIR    # end states for pile_views.py
     .venv/bin/python benchmarks/seed_box_stop.py --preset full --set shear_modulus_scale=0.1 \
         --points "0.3,0.09" --seeds 1,3,5,7 --rest-speed 0.1   # a reduction against full
     .venv/bin/python benchmarks/seed_box_stop.py --preset full --variants "1,0.3,2;2,0.3,5" \
@@ -27,6 +29,7 @@ Command line (from the repository root; two of these side by side on 2 cores)::
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import os
 import sys
@@ -142,6 +145,10 @@ def main(argv=None):
     ap.add_argument("--variants", default="0.2,0.3,0;0.2,0.3,1;0.5,0.3,0;0.5,0.3,2",
                     help="tolerance deg, window s, box loss seeds; separated by ';'")
     ap.add_argument("--save", default=None, help="folder for each run's series of angles (CSV)")
+    ap.add_argument("--snapshots", default=None, metavar="DIR",
+                    help="folder for each run's end state (NPZ: positions, radii, velocities, "
+                    "body, the point, seed and settings), which benchmarks/pile_views.py "
+                    "measures again")
     ap.add_argument("--rest-speed", type=float, default=0.0,
                     help="the seed box's rest_speed (m/s): measure the angles on the spheres "
                     "slower than this only, during the flow and at the end; each run then also "
@@ -221,6 +228,16 @@ def main(argv=None):
                 np.savetxt(os.path.join(args.save, f"series_{x7:g}_{x8:g}_seed{sd}.csv"), a,
                            delimiter=",", header="t_after_pull_s,repose_deg,accumulation_deg,"
                            "seeds_in_box", comments="")
+            if args.snapshots:
+                os.makedirs(args.snapshots, exist_ok=True)
+                snap = res.snapshot
+                np.savez_compressed(
+                    os.path.join(args.snapshots, f"end_{x7:g}_{x8:g}_seed{sd}.npz"),
+                    positions=snap["positions"], radii=snap["radii"],
+                    velocities=snap["velocities"], body=snap["body"],
+                    point=np.array([x7, x8]), seed=sd, preset=preset,
+                    settings=json.dumps({**over, **extra}),
+                    rest_speed=args.rest_speed, repose_angle=rep, accumulation_angle=acc)
         e = np.array(end)
         sd_rep, sd_acc = (np.std(e[:, 0], ddof=1), np.std(e[:, 1], ddof=1)) if len(e) > 1 \
             else (math.nan, math.nan)

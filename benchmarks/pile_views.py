@@ -1,0 +1,114 @@
+#!/usr/bin/env python3
+"""How much of the seed box's run-to-run spread is the measurement's: end states measured again.
+
+Reads end states saved by ``seed_box_stop.py --snapshots DIR`` (one NPZ a run) and measures
+both angles on each as the seed box does (:meth:`dem.labtests.SeedBox._angles`, the same
+settings, the same spheres at rest), once per ``--azimuths`` set of side views of the pile on
+the disk.  Per set it prints each run's accumulation angle and its sd over the views, then
+over the runs: the mean and the run-to-run sd, and against the set with the most views (the
+pile's angle averaged all round) the mean and sd of each run's difference: the error that a
+few views add to the pile's own run-to-run spread; and how the pile's angle goes with the
+box's slope and the pile's height above the rim (its mean over the views), run by run.  The
+repose angle (one side view of the box's slope) does not depend on the azimuths; it is printed for
+the runs' record.  The first set should be the seed box's own (``0,45,90,135``): its angles
+must equal those the runs printed.  Command line::
+
+    .venv/bin/python benchmarks/pile_views.py DIR/end_*.npz \\
+        --azimuths "0,45,90,135;0:180:15;0:180:5"
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
+
+import numpy as np  # noqa: E402
+
+import dem  # noqa: E402
+from dem.labtests import SeedBox  # noqa: E402
+from dem.labtests.seed_box import PRESETS  # noqa: E402
+from dem.labtests.settings import add_seed_and_wall  # noqa: E402
+
+
+def parse_azimuth_sets(text: str) -> list[tuple[float, ...]]:
+    """``a,b,c`` lists views; ``start:stop:step`` (deg, stop excluded) spaces them evenly."""
+    sets = []
+    for chunk in text.split(";"):
+        chunk = chunk.strip()
+        if ":" in chunk:
+            a, b, st = (float(v) for v in chunk.split(":"))
+            if not (st > 0 and b > a):
+                raise SystemExit(f"--azimuths: {chunk!r} needs start < stop and step > 0")
+            sets.append(tuple(np.arange(a, b - 1e-9, st)))
+        else:
+            sets.append(tuple(float(v) for v in chunk.split(",") if v.strip()))
+        if not sets[-1]:
+            raise SystemExit(f"--azimuths: {chunk!r} holds no azimuth")
+    return sets
+
+
+def measure(path: str, azimuth_sets):
+    z = np.load(path, allow_pickle=False)
+    over = json.loads(str(z["settings"]))
+    preset = str(z["preset"])
+    x7, x8 = (float(v) for v in z["point"])
+    P, R, V = z["positions"], z["radii"], z["velocities"]
+    out = []
+    for az in azimuth_sets:
+        box = SeedBox(fidelity={**PRESETS[preset], **over}, azimuths=az,
+                      rest_speed=float(z["rest_speed"]))
+        s, _ = box._run_settings({"friction_seed_seed": x7, "rolling_friction_seed_seed": x8})
+        width = s["box_width"] * s["count_scale"]
+        sim = dem.Simulation()
+        _, wall = add_seed_and_wall(sim, s, "plexiglass")
+        _, lay = box._walls(sim, wall, width, s["box_height"])
+        repose, accum, _ = box._angles(P, R, s, lay, s["box_length"], width, V)
+        out.append((repose.angle, accum.angle, accum.sd, len(az),
+                    float(np.mean([v.height for v in accum.views]))))
+    return (x7, x8, int(z["seed"])), (float(z["repose_angle"]), float(z["accumulation_angle"])), out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("files", nargs="+", help="NPZ end states from seed_box_stop.py --snapshots")
+    ap.add_argument("--azimuths", default="0,45,90,135;0:180:15;0:180:5",
+                    help="sets of view azimuths (deg) separated by ';' (a,b,c or start:stop:step)")
+    args = ap.parse_args(argv)
+    sets = parse_azimuth_sets(args.azimuths)
+    rows = [measure(f, sets) for f in sorted(args.files)]
+    print(f"# pile_views: {len(rows)} end states; azimuth sets: "
+          + "; ".join(f"{len(a)} views {a[0]:g}..{a[-1]:g}" for a in sets))
+    print(f"{'X7':>5} {'X8':>5} {'seed':>4} {'repose':>7} {'printed':>13} {'pile_mm':>7}  "
+          + "  ".join(f"{'acc/sd ' + str(len(a)) + ' views':>18}" for a in sets))
+    for (x7, x8, sd), (rep0, acc0), out in rows:
+        print(f"{x7:>5.3f} {x8:>5.3f} {sd:>4d} {out[0][0]:>7.2f} {rep0:>6.2f}/{acc0:>6.2f} "
+              f"{1e3 * out[0][4]:>7.1f}  "
+              + "  ".join(f"{o[1]:>10.2f} / {o[2]:>5.2f}" for o in out))
+    dense = int(np.argmax([len(a) for a in sets]))
+    acc_dense = np.array([r[2][dense][1] for r in rows])
+    for k, az in enumerate(sets):
+        acc = np.array([r[2][k][1] for r in rows])
+        sdv = np.array([r[2][k][2] for r in rows])
+        run_sd = float(np.std(acc, ddof=1)) if len(acc) > 1 else float("nan")
+        diff = acc - acc_dense
+        vs = "" if k == dense else (
+            f"; against the {len(sets[dense])} views: {diff.mean():+.2f} deg, sd "
+            f"{np.std(diff, ddof=1) if len(diff) > 1 else float('nan'):.2f}")
+        print(f"# {len(az):>3} views: accumulation {acc.mean():.2f} / run-to-run sd {run_sd:.2f} "
+              f"deg; the views' sd within a run {sdv.mean():.2f} (mean over runs){vs}")
+    rep = np.array([r[2][0][0] for r in rows])
+    if len(rep) > 2:
+        acc = np.array([r[2][0][1] for r in rows])
+        height = np.array([r[2][0][4] for r in rows])
+        print(f"# repose (one view of the box): {rep.mean():.2f} / sd {np.std(rep, ddof=1):.2f} "
+              f"deg; over the runs the accumulation angle ({len(sets[0])} views) correlates "
+              f"{np.corrcoef(acc, rep)[0, 1]:+.2f} with the repose angle and "
+              f"{np.corrcoef(acc, height)[0, 1]:+.2f} with the pile's height above the rim")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
