@@ -11,7 +11,7 @@ few views add to the pile's own run-to-run spread; and how the pile's angle goes
 box's slope and the pile's height above the rim (its mean over the views), run by run.  The
 repose angle (one side view of the box's slope) does not depend on the azimuths; it is printed for
 the runs' record.  The first set should be the seed box's own (``0,45,90,135``): its angles
-must equal those the runs printed.  Command line::
+must equal those the runs printed (a warning says when they do not).  Command line::
 
     .venv/bin/python benchmarks/pile_views.py DIR/end_*.npz \\
         --azimuths "0,45,90,135;0:180:15;0:180:5"
@@ -79,11 +79,15 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     sets = parse_azimuth_sets(args.azimuths)
     rows = [measure(f, sets) for f in sorted(args.files)]
+    own = tuple(SeedBox.SETTINGS["azimuths"].default)
     print(f"# pile_views: {len(rows)} end states; azimuth sets: "
           + "; ".join(f"{len(a)} views {a[0]:g}..{a[-1]:g}" for a in sets))
     print(f"{'X7':>5} {'X8':>5} {'seed':>4} {'repose':>7} {'printed':>13} {'pile_mm':>7}  "
           + "  ".join(f"{'acc/sd ' + str(len(a)) + ' views':>18}" for a in sets))
     for (x7, x8, sd), (rep0, acc0), out in rows:
+        if abs(out[0][0] - rep0) > 1e-9 or (sets[0] == own and abs(out[0][1] - acc0) > 1e-9):
+            print(f"# WARNING: seed {sd} at ({x7:g}, {x8:g}) measures otherwise than its run "
+                  "printed: the snapshot's settings are not the run's")
         print(f"{x7:>5.3f} {x8:>5.3f} {sd:>4d} {out[0][0]:>7.2f} {rep0:>6.2f}/{acc0:>6.2f} "
               f"{1e3 * out[0][4]:>7.1f}  "
               + "  ".join(f"{o[1]:>10.2f} / {o[2]:>5.2f}" for o in out))
