@@ -28,44 +28,66 @@ sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 import numpy as np  # noqa: E402
 
 import dem  # noqa: E402
+from dem.errors import DemInputError  # noqa: E402
 from dem.labtests import SeedBox  # noqa: E402
 from dem.labtests.seed_box import PRESETS  # noqa: E402
 from dem.labtests.settings import add_seed_and_wall  # noqa: E402
 
 
 def parse_azimuth_sets(text: str) -> list[tuple[float, ...]]:
-    """``a,b,c`` lists views; ``start:stop:step`` (deg, stop excluded) spaces them evenly."""
+    """``a,b,c`` lists views; ``start:stop:step`` (deg, stop excluded) spaces them evenly.
+    Each set is checked as the seed box's ``azimuths`` setting."""
     sets = []
     for chunk in text.split(";"):
         chunk = chunk.strip()
-        if ":" in chunk:
-            a, b, st = (float(v) for v in chunk.split(":"))
-            if not (st > 0 and b > a):
-                raise SystemExit(f"--azimuths: {chunk!r} needs start < stop and step > 0")
-            sets.append(tuple(np.arange(a, b - 1e-9, st)))
-        else:
-            sets.append(tuple(float(v) for v in chunk.split(",") if v.strip()))
-        if not sets[-1]:
-            raise SystemExit(f"--azimuths: {chunk!r} holds no azimuth")
+        try:
+            if ":" in chunk:
+                a, b, st = (float(v) for v in chunk.split(":"))
+                if not (st > 0 and b > a):
+                    raise SystemExit(f"--azimuths: {chunk!r} needs start < stop and step > 0")
+                az = tuple(float(v) for v in np.arange(a, b - 1e-9, st))
+            else:
+                az = tuple(float(v) for v in chunk.split(",") if v.strip())
+            if not az:
+                raise SystemExit(f"--azimuths: {chunk!r} holds no azimuth")
+            sets.append(tuple(SeedBox.SETTINGS["azimuths"].check("seed_box", "azimuths", az)))
+        except (ValueError, DemInputError) as exc:
+            raise SystemExit(f"--azimuths: {chunk!r} is not a,b,c or start:stop:step in degrees "
+                             f"({exc})") from None
     return sets
 
 
+SNAPSHOT_KEYS = ("positions", "radii", "velocities", "point", "seed", "preset", "settings",
+                 "rest_speed", "repose_angle", "accumulation_angle")
+
+
 def measure(path: str, azimuth_sets):
-    z = np.load(path, allow_pickle=False)
-    over = json.loads(str(z["settings"]))
-    preset = str(z["preset"])
+    """The end state in ``path`` measured with each set of azimuths: per set (repose deg,
+    accumulation deg, its sd over the views, number of views, pile height above the rim m)."""
+    try:
+        z = np.load(path, allow_pickle=False)
+        missing = [k for k in SNAPSHOT_KEYS if k not in z.files]
+    except (OSError, ValueError):
+        raise SystemExit(f"pile_views: {path}: not an NPZ file that numpy can read") from None
+    if missing:
+        raise SystemExit(f"pile_views: {path} lacks {', '.join(missing)}: not an end state "
+                         "written by seed_box_stop.py --snapshots")
     x7, x8 = (float(v) for v in z["point"])
+    box = SeedBox(fidelity={**PRESETS[str(z["preset"])], **json.loads(str(z["settings"]))},
+                  rest_speed=float(z["rest_speed"]))
+    s, _ = box._run_settings({"friction_seed_seed": x7, "rolling_friction_seed_seed": x8})
+    width = s["box_width"] * s["count_scale"]
+    sim = dem.Simulation()
+    _, wall = add_seed_and_wall(sim, s, "plexiglass")
+    _, lay = box._walls(sim, wall, width, s["box_height"])
     P, R, V = z["positions"], z["radii"], z["velocities"]
     out = []
     for az in azimuth_sets:
-        box = SeedBox(fidelity={**PRESETS[preset], **over}, azimuths=az,
-                      rest_speed=float(z["rest_speed"]))
-        s, _ = box._run_settings({"friction_seed_seed": x7, "rolling_friction_seed_seed": x8})
-        width = s["box_width"] * s["count_scale"]
-        sim = dem.Simulation()
-        _, wall = add_seed_and_wall(sim, s, "plexiglass")
-        _, lay = box._walls(sim, wall, width, s["box_height"])
-        repose, accum, _ = box._angles(P, R, s, lay, s["box_length"], width, V)
+        try:
+            repose, accum, _ = box._angles(P, R, {**s, "azimuths": az}, lay, s["box_length"],
+                                           width, V)
+        except RuntimeError as exc:
+            raise SystemExit(f"pile_views: {path}: {exc}") from None
         out.append((repose.angle, accum.angle, accum.sd, len(az),
                     float(np.mean([v.height for v in accum.views]))))
     return (x7, x8, int(z["seed"])), (float(z["repose_angle"]), float(z["accumulation_angle"])), out
