@@ -1,5 +1,6 @@
 """Plackett-Burman effects of Study A (SPEC, Study A: PB table, published effects)."""
 import numpy as np
+import pytest
 
 from surrogates.coding import code, infer_coding
 from surrogates.quadratic import ResponseSurface
@@ -47,3 +48,31 @@ def test_repaired_table_gives_published_effects_and_p():
     assert (t.loc[["C", "D", "E", "G", "H"], "p"] > 0.05).all()
     # effect = 2 * coded coefficient; SS = N effect^2 / 4 = the partial SS of the ANOVA
     np.testing.assert_allclose(eff["sum_sq"], t.loc[FACTORS, "sum_sq"], rtol=1e-10)
+
+
+def test_unbalanced_column_after_failed_rows_keeps_contribution_in_range():
+    """Study A's repaired table with four rows left out (as a screening with failed runs):
+    each column's sum of squares is the split's between-level sum of squares, so it is at
+    most the corrected total and equals a one-factor ANOVA's; (x . y)^2 / N would count the
+    grand mean in (here above 100 % for the most unbalanced column)."""
+    df = load("studyA_pb_angle_repaired.csv").drop(index=[0, 6, 7, 10]).reset_index(drop=True)
+    x = df[FACTORS].to_numpy()
+    c, h = np.array([infer_coding(load("studyA_pb_angle_repaired.csv")[f].to_numpy())
+                     for f in FACTORS]).T
+    xc = code(x, c, h)
+    y = df["angle"].to_numpy()
+    assert any(abs(xc[:, j].sum()) >= 2 for j in range(8))      # some column unbalanced
+    eff = two_level_effects(xc, y, FACTORS)
+    sst = ((y - y.mean()) ** 2).sum()
+    for j, f in enumerate(FACTORS):
+        hi, lo = y[xc[:, j] > 0], y[xc[:, j] < 0]
+        between = len(hi) * (hi.mean() - y.mean()) ** 2 + len(lo) * (lo.mean() - y.mean()) ** 2
+        np.testing.assert_allclose(eff.loc[f, "sum_sq"], between, rtol=1e-12)
+        assert 0.0 <= eff.loc[f, "contribution_pct"] <= 100.0
+        np.testing.assert_allclose(eff.loc[f, "contribution_pct"], 100 * between / sst)
+
+
+def test_one_level_column_is_refused():
+    xc = np.array([[1.0, -1.0], [1.0, 1.0], [1.0, -1.0]])
+    with pytest.raises(ValueError, match="'A' has runs at one level only"):
+        two_level_effects(xc, np.array([1.0, 2.0, 3.0]), ["A", "B"])
