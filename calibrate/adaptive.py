@@ -30,6 +30,12 @@ already used, provides the models.
 
 Reachability (:mod:`calibrate.reachability`) is judged from the same models after every
 round, so a study learns early when the targets lie outside what the box gives.
+
+A run that fails (the simulator returns None: a DEM run that diverged, a seed box whose
+funnel arched) is recorded with ``status`` "failed" and is not data: the models are fitted to
+the runs that are, and the part of the box nearer to a failed run than to any run that is data
+(the nearest-neighbour guess of where runs fail) is neither chosen for a run nor for the
+compromise.  A failed run counts against ``max_runs``.
 """
 from __future__ import annotations
 
@@ -52,7 +58,7 @@ class AdaptiveResult:
     chosen : factor -> value (the predicted compromise, actual units).
     n_runs : simulator calls made (never more than ``max_runs``).
     history : one row per run: ``run``, ``round`` (0 = the space-filling start), the factors,
-        the responses and ``seed``.
+        the responses (NaN for a failed run), ``seed`` and ``status`` ("ok" or "failed").
     predicted : response -> (mean, sd) of the models at ``chosen``.
     rounds : one row per round: runs so far, the best predicted worst relative error (%),
         its 95 % half-width, and whether the stopping rule held.
@@ -150,6 +156,20 @@ class _Models:
         return np.maximum(f_best - _worst_rel(Y, self.t), 0.0).mean(axis=0)
 
 
+FAILED = object()       # a run that failed, as the sequence records it
+
+
+def _runs_here(U: np.ndarray, U_ok: np.ndarray, U_failed: np.ndarray) -> np.ndarray:
+    """For each point of ``U``: is its nearest run one that is data (ties count as data)?  The
+    nearest-neighbour guess of where runs fail; every point when none has failed."""
+    U = np.atleast_2d(U)
+    if len(U_failed) == 0:
+        return np.ones(len(U), bool)
+    d_ok = np.min(((U[:, None, :] - U_ok[None]) ** 2).sum(-1), axis=1)
+    d_failed = np.min(((U[:, None, :] - U_failed[None]) ** 2).sum(-1), axis=1)
+    return d_ok <= d_failed
+
+
 def _refine(fun, U0: np.ndarray, k: int = 4) -> np.ndarray:
     """L-BFGS-B from the ``k`` best of ``U0`` on a scalar function of the unit cube."""
     from scipy.optimize import minimize
@@ -169,7 +189,8 @@ def calibrate_adaptive(simulate, bounds: dict[str, tuple[float, float]], targets
                        run_batch=None, history: pd.DataFrame | None = None) -> AdaptiveResult:
     """Calibrate ``simulate`` against ``targets`` in at most ``max_runs`` runs (module doc).
 
-    simulate : ``simulate(params: dict, seed: int) -> dict`` of responses; called once per run.
+    simulate : ``simulate(params: dict, seed: int) -> dict`` of responses, or None for a run
+        that failed (module doc); called once per run.
     bounds : factor -> (low, high), the units ``simulate`` takes.
     targets : response -> lab ``(mean, sd, n)`` (or a mean alone).
     batch : points per round (one per worker).
@@ -177,8 +198,8 @@ def calibrate_adaptive(simulate, bounds: dict[str, tuple[float, float]], targets
         ``max_runs - batch``).
     tolerance_pct : the stop: every target met within this relative error by the models'
         compromise, and their 95 % half-width there within it too.
-    run_batch : optional ``run_batch([(params, seed), ...]) -> [responses, ...]`` replacing
-        the serial loop (a parallel runner, or a results store that resumes).
+    run_batch : optional ``run_batch([(params, seed), ...]) -> [responses or None, ...]``
+        replacing the serial loop (a parallel runner, or a results store that resumes).
     history : runs already made (the layout of :attr:`AdaptiveResult.history`), e.g. of an
         interrupted call: the sequence is replayed and each of them is reused where it comes
         again, so none is repeated and the sequence is the uninterrupted one.
@@ -233,7 +254,8 @@ def calibrate_adaptive(simulate, bounds: dict[str, tuple[float, float]], targets
                     raise UserError(f"adaptive: run {k} of the history is not the run this "
                                     "sequence makes there (another seed, bounds or targets); "
                                     "start again without it")
-                results[i] = {r: old[r] for r in resp}
+                results[i] = FAILED if old.get("status", "ok") == "failed" else \
+                    {r: old[r] for r in resp}
         todo = [i for i, r in enumerate(results) if r is None]
         if todo:
             sub = [jobs[i] for i in todo]
@@ -241,14 +263,18 @@ def calibrate_adaptive(simulate, bounds: dict[str, tuple[float, float]], targets
             if len(got) != len(sub):
                 raise UserError(f"adaptive: the runner returned {len(got)} results for {len(sub)} runs")
             for i, g in zip(todo, got):
-                results[i] = g
+                results[i] = FAILED if g is None else g
         for (p, s), res in zip(jobs, results):
+            if res is FAILED:
+                rows.append({"run": len(rows), "round": rnd, **p, **{r: np.nan for r in resp},
+                             "seed": s, "status": "failed"})
+                continue
             miss = [r for r in resp if r not in res]
             if miss:
                 raise UserError(f"adaptive: the simulator gave no response '{miss[0]}'; it gave "
                                 f"{', '.join(res) or 'none'}")
             rows.append({"run": len(rows), "round": rnd, **p,
-                         **{r: float(res[r]) for r in resp}, "seed": s})
+                         **{r: float(res[r]) for r in resp}, "seed": s, "status": "ok"})
 
     from scipy.stats import qmc
 
@@ -259,12 +285,21 @@ def calibrate_adaptive(simulate, bounds: dict[str, tuple[float, float]], targets
     rnd = 0
     cand_sobol = qmc.Sobol(d=d, scramble=True, seed=rng_design).random(N_CANDIDATES)
     while True:
-        H = pd.DataFrame(rows)
+        H_all = pd.DataFrame(rows)
+        good = (H_all["status"] == "ok").to_numpy()
+        if good.sum() < d + 1:
+            raise UserError(f"adaptive: {int((~good).sum())} of the {len(H_all)} runs failed "
+                            f"(runs {', '.join(str(int(k) + 1) for k in H_all['run'][~good])}); "
+                            f"the models need at least factors + 1 = {d + 1} runs that are data. "
+                            "Fix the cause of the failures or narrow the bounds")
+        H = H_all[good]
         U = (H[names].to_numpy(float) - lo) / (hi - lo)
+        U_failed = (H_all[names].to_numpy(float)[~good] - lo) / (hi - lo)
         gps = [_fit(U, H[r].to_numpy(float), int(seed)) for r in resp]
         models = _Models(gps, t, z)
-        Uc = _refine(models.f, np.vstack([cand_sobol, U]))
-        fc = models.f(Uc)
+        start = np.vstack([cand_sobol[_runs_here(cand_sobol, U, U_failed)], U])
+        Uc = np.vstack([_refine(models.f, start), U])
+        fc = np.where(_runs_here(Uc, U, U_failed), models.f(Uc), np.inf)
         u_best = Uc[int(np.argmin(fc))]
         mu, sd = models.mean_sd(u_best[None, :])
         err = np.abs(mu[0] - t) / np.abs(t)
@@ -287,7 +322,7 @@ def calibrate_adaptive(simulate, bounds: dict[str, tuple[float, float]], targets
             mb = _Models(gp_b, t, z)
             f_best = float(mb.f(Ub).min())
             cands = np.vstack([cand_sobol, Uc, U])
-            e = mb.ei(cands, f_best)
+            e = np.where(_runs_here(cands, U, U_failed), mb.ei(cands, f_best), -1.0)
             u = cands[int(np.argmax(e))]
             picks.append(u)
             m_u = mb.mean_sd(u[None, :])[0][0]
@@ -304,7 +339,7 @@ def calibrate_adaptive(simulate, bounds: dict[str, tuple[float, float]], targets
 
     reach = assess(predict_actual, names, dict(bounds), {r: tg[r][0] for r in resp},
                    {r: max(tg[r][1] or 0.0, tol * abs(tg[r][0])) for r in resp},
-                   responses=resp, data=pd.DataFrame(rows), seed=int(seed))
+                   responses=resp, data=H.reset_index(drop=True), seed=int(seed))
     chosen = {f: float(v) for f, v in zip(names, lo + u_best * (hi - lo))}
     return AdaptiveResult(chosen=chosen, n_runs=len(rows), history=pd.DataFrame(rows),
                           predicted={r: (float(mu[0, j]), float(sd[0, j])) for j, r in enumerate(resp)},

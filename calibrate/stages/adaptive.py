@@ -5,8 +5,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from calibrate.errors import UserError
-
 KEYS = {"skip": "", "factors": "", "initial": "", "batch": "", "max_runs": "",
         "tolerance_pct": "", "on_unreachable": "", "ranges": ""}
 RUNS_LAB_TESTS = True
@@ -112,10 +110,13 @@ def run(ctx, st) -> None:
         for sp in wanted:
             run = store.read("adaptive", sp.key, arrays=False)
             if run.status != "ok":
-                raise UserError(f"stage adaptive: run {sp.row + 1} failed ({run.reason}); the "
-                                "sequence cannot go on without it. Fix the cause and run the "
-                                "study again (the stored runs are kept), or narrow the bounds")
-            results.append(run.responses)
+                # not data: the sequence goes on without it and keeps away from its point
+                prog.message(f"adaptive: run {sp.row + 1} failed ({run.reason}): left out of "
+                             "the models; no later run or compromise is chosen nearer to it "
+                             "than to a run that is data")
+                results.append(None)
+            else:
+                results.append(run.responses)
         return results
 
     res = calibrate_adaptive(None, bounds, targets, max_runs=st.max_runs, batch=st.batch,
@@ -163,11 +164,21 @@ def report_section(study, out, tmp):
         + ". Predicted compromise: " + ", ".join(f"{f} = {v:.4g}" for f, v in res.chosen.items())
         + "; predicted there: " + ", ".join(f"{r} {m:.4g} +/- {sd:.2g}"
                                             for r, (m, sd) in res.predicted.items()) + "."])
-    cols = ["run", "round"] + fs + list(res.targets) + ["seed"]
+    cols = ["run", "round"] + fs + list(res.targets) + ["seed"] \
+        + (["status"] if "status" in res.history else [])
     sec.tables.append(Table("Runs of the adaptive design", res.history[cols]))
+    fails = out.failures.get("adaptive") or []
+    if fails:
+        import pandas as pd
+
+        sec.tables.append(Table("Failed runs (left out of the models; no run or compromise "
+                                "chosen nearer to them than to a run that is data)",
+                                pd.DataFrame(fails, columns=["run", "reason"])))
     sec.tables.append(Table("Rounds: the best predicted worst relative error and its 95 % "
                             "half-width", res.rounds))
-    H = res.history
+    H_all = res.history
+    failed = H_all["status"] == "failed" if "status" in H_all else H_all["run"] < 0
+    H = H_all[~failed]
 
     def convergence(fig):
         ax = fig.add_subplot(111)
@@ -202,6 +213,9 @@ def report_section(study, out, tmp):
                     ax.plot([], [], "r-", label=f"lab {t:g}")
                 ax.scatter(H[fi], H[fj], c=H["round"], cmap="autumn", edgecolors="k", s=30,
                            zorder=3, label="runs (colour: round)")
+                if failed.any():
+                    ax.scatter(H_all.loc[failed, fi], H_all.loc[failed, fj], marker="x", s=50,
+                               c="k", zorder=3, label="failed runs (not data)")
                 ax.scatter([res.chosen[fi]], [res.chosen[fj]], marker="*", s=220, c="white",
                            edgecolors="k", zorder=4, label="predicted compromise")
                 ax.set_xlabel(fi)

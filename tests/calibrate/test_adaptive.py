@@ -35,7 +35,9 @@ def test_finds_the_optimum_and_stops_when_the_models_agree():
     r = res.rounds
     assert list(r.columns) == ["round", "runs", "best_predicted_error_pct", "half_width_pct",
                                "converged"] and bool(r["converged"].iloc[-1])
-    assert set(res.history.columns) == {"run", "round", "X7", "X8", "repose", "accumulation", "seed"}
+    assert set(res.history.columns) == {"run", "round", "X7", "X8", "repose", "accumulation",
+                                        "seed", "status"}
+    assert (res.history["status"] == "ok").all()
     assert (res.history["round"] == 0).sum() == 6            # the space-filling start: 2 d + 2
     assert res.history["round"].max() >= 1                   # never stops on the start alone
     assert not bool(r["converged"].iloc[0])
@@ -82,6 +84,57 @@ def test_a_parallel_runner_replaces_the_loop():
     res = calibrate_adaptive(None, BOUNDS, TARGETS, max_runs=10, batch=2, seed=0,
                              run_batch=run_batch)
     assert batches[0] == 6 and all(b <= 2 for b in batches[1:]) and sum(batches) == res.n_runs
+
+
+def failing_above(x7_limit):
+    """linear(), but every run at X7 > x7_limit fails (returns None), as a seed box whose
+    funnel arches at high friction; the targets' point (0.2, 0.05) lies in the part that runs."""
+    sim = linear()
+
+    def simulate(p, seed):
+        out = sim(p, seed)
+        return None if p["X7"] > x7_limit else out
+    simulate.calls = sim.calls
+    return simulate
+
+
+def test_failed_runs_are_left_out_and_their_region_avoided():
+    sim = failing_above(0.24)
+    res = calibrate_adaptive(sim, BOUNDS, TARGETS, max_runs=16, batch=2, seed=0)
+    H = res.history
+    failed = H[H["status"] == "failed"]
+    assert len(failed) >= 1 and (failed["X7"] > 0.24).all()
+    assert failed[["repose", "accumulation"]].isna().all().all()
+    assert (H.loc[H["status"] == "ok", "X7"] <= 0.24).all()
+    assert len(sim.calls) == res.n_runs == len(H) <= 16
+    # every run chosen after a failure is nearer to a run that is data than to a failed one
+    for k in range(len(H)):
+        prior = H.iloc[:k]
+        if H.iloc[k]["round"] == 0 or not (prior["status"] == "failed").any():
+            continue
+        u = ((H.iloc[k][["X7", "X8"]] - [0.1, 0.01]) / [0.2, 0.08]).to_numpy(float)
+        U = ((prior[["X7", "X8"]] - [0.1, 0.01]) / [0.2, 0.08]).to_numpy(float)
+        d = ((U - u) ** 2).sum(1)
+        ok = (prior["status"] == "ok").to_numpy()
+        assert d[ok].min() <= d[~ok].min()
+    assert res.chosen["X7"] == pytest.approx(0.2, abs=0.015)
+    assert res.chosen["X8"] == pytest.approx(0.05, abs=0.006)
+
+
+def test_a_resumed_sequence_replays_its_failed_runs():
+    full = calibrate_adaptive(failing_above(0.24), BOUNDS, TARGETS, max_runs=10, batch=2,
+                              seed=0)
+    assert (full.history["status"] == "failed").any()
+    sim = failing_above(0.24)
+    resumed = calibrate_adaptive(sim, BOUNDS, TARGETS, max_runs=10, batch=2, seed=0,
+                                 history=full.history.iloc[:8])
+    assert len(sim.calls) == full.n_runs - 8
+    pd.testing.assert_frame_equal(resumed.history, full.history)
+
+
+def test_too_few_runs_that_are_data_is_said():
+    with pytest.raises(UserError, match=r"of the 6 runs failed .*at least factors \+ 1 = 3"):
+        calibrate_adaptive(failing_above(0.11), BOUNDS, TARGETS, max_runs=10, batch=2, seed=0)
 
 
 def test_bad_input():

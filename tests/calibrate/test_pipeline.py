@@ -397,6 +397,41 @@ def test_the_adaptive_stage_verifies_resumes_and_reports(tmp_path, warm):
     assert back.responses == lost.responses and back.finished > lost.finished
 
 
+def test_the_adaptive_stage_goes_on_past_a_failed_run(tmp_path, warm):
+    """A run the store holds as failed (as a seed box whose funnel arched) is left out of the
+    models; the sequence goes on and the report's table says which run failed."""
+    import numpy as np
+
+    from calibrate.store import RunOutcome
+    from calibrate.study import RunSpec
+
+    doc = yaml.safe_load(ADAPTIVE.read_text())
+    doc["output"] = str(tmp_path / "out")
+    doc["runner"] = {"workers": 1}
+    doc["stages"]["adaptive"]["max_runs"] = 10
+    path = tmp_path / "a.yaml"
+    path.write_text(yaml.safe_dump(doc, sort_keys=False))
+    study = load_study(path)
+    first = run_study(study, progress="quiet")
+    with ResultStore(tmp_path / "out") as store:
+        run0 = [r for r in store.runs("adaptive") if r.row == 0][0]
+        spec = RunSpec("adaptive", run0.row, run0.replicate, run0.seed, run0.params,
+                       run0.factors, run0.key, tuple(study.responses))
+        store.write(spec, RunOutcome(key=run0.key, status="failed",
+                                     reason="funnel arched (written by the test)",
+                                     responses=dict(run0.responses)))
+        store.discard_stage("verification")      # its point was chosen with run 1 as data
+    out = run_study(study, progress="quiet")
+    H = out.adaptive.history
+    assert H.loc[0, "status"] == "failed" and np.isnan(H.loc[0, "restitution"])
+    assert (H["status"].iloc[1:] == "ok").all() and len(H) <= 10
+    assert H.loc[0, "e_sw"] == pytest.approx(first.adaptive.history.loc[0, "e_sw"])
+    assert [k for k, _ in out.failures["adaptive"]] == [run0.key]
+    assert out.stopped is None and out.verification       # it went on to verify
+    html = (tmp_path / "out" / "report.html").read_text()
+    assert "funnel arched (written by the test)" in html   # the failed-runs table
+
+
 def test_extend_walks_to_an_unreachable_target_and_verifies_there(tmp_path, warm):
     # restitution 0.80 lies beyond e_sw 0.35..0.60; the study lets the extension reach 0.95
     path = _drop_study(tmp_path, measurements={"restitution": {"mean": 0.80, "sd": 0.02, "n": 10}})
