@@ -111,20 +111,27 @@ def main(argv=None):
                 ended = sum(int(r.info.get("pile_settled", r.info.get("flow_stopped", 0)))
                             for r in results)
                 failed = sum(bool(r.failure) for r in results)   # e.g. the funnel arched
+                # a failed run is not data: printed, left out of the level's mean and sd
+                data = [rr for rr, r in zip(runs, results) if not r.failure]
                 for k in runs[0]:
-                    vals = np.array([rr[k] for rr in runs])
-                    means.setdefault(k, []).append(vals.mean())
+                    vals = np.array([rr[k] for rr in data])
+                    shown = np.array([rr[k] for rr in runs])
+                    means.setdefault(k, []).append(vals.mean() if len(vals) else float("nan"))
                     samples.setdefault(k, []).append(vals)
                     sd = vals.std(ddof=1) if len(vals) > 1 else float("nan")
-                    print(f"{name:<14} {factor:<27} {level:>6.2f}  {k:<20} {vals.mean():>7.2f} "
-                          f"{sd:>6.2f}  {' '.join(f'{v:.2f}' for v in vals)}  "
+                    mean = vals.mean() if len(vals) else float("nan")
+                    print(f"{name:<14} {factor:<27} {level:>6.2f}  {k:<20} {mean:>7.2f} "
+                          f"{sd:>6.2f}  "
+                          + " ".join(f"{v:.2f}" + ("(failed)" if r.failure else "")
+                                     for v, r in zip(shown, results)) + "  "
                           f"(settled {ended}/{len(results)}"
                           + (f", {failed} failed: not data" if failed else "") + ")", flush=True)
             for k, m in means.items():
                 if flat_expected(name, factor, test.settings):
                     # the lever of Study A's 0.35 mm elements: the source found no effect of
                     # its rolling friction on the stacking angle (C: 0.05 deg over 0.13-0.26)
-                    p = f_oneway(*samples[k]).pvalue if len(seeds) > 1 else float("nan")
+                    p = f_oneway(*samples[k]).pvalue \
+                        if all(len(v) > 1 for v in samples[k]) else float("nan")
                     ok = bool(p > 0.05)
                     print(f"{name:<14} {factor:<27} {'':>6}  {k:<20} no significant effect, as "
                           f"in the source: {'yes' if ok else 'NO'} (one-way ANOVA p = {p:.3f}; "
