@@ -358,14 +358,19 @@ def test_the_report_opens_with_the_verdict_on_its_first_screen(drop_done):
 ADAPTIVE = ROOT / "studies" / "drop_restitution_adaptive.yaml"
 
 
-def test_the_adaptive_stage_verifies_resumes_and_reports(tmp_path, warm):
+def _adaptive_drop_study(tmp_path):
+    """The shipped adaptive drop study, writing into tmp_path/out, 1 worker, 10 runs at most."""
     doc = yaml.safe_load(ADAPTIVE.read_text())
     doc["output"] = str(tmp_path / "out")
     doc["runner"] = {"workers": 1}
     doc["stages"]["adaptive"]["max_runs"] = 10
     path = tmp_path / "a.yaml"
     path.write_text(yaml.safe_dump(doc, sort_keys=False))
-    study = load_study(path)
+    return load_study(path)
+
+
+def test_the_adaptive_stage_verifies_resumes_and_reports(tmp_path, warm):
+    study = _adaptive_drop_study(tmp_path)
     out = run_study(study, progress="quiet")
     res = out.adaptive
     assert 6 <= res.n_runs <= 10 and (res.history["round"] == 0).sum() == 6
@@ -405,13 +410,7 @@ def test_the_adaptive_stage_goes_on_past_a_failed_run(tmp_path, warm):
     from calibrate.store import RunOutcome
     from calibrate.study import RunSpec
 
-    doc = yaml.safe_load(ADAPTIVE.read_text())
-    doc["output"] = str(tmp_path / "out")
-    doc["runner"] = {"workers": 1}
-    doc["stages"]["adaptive"]["max_runs"] = 10
-    path = tmp_path / "a.yaml"
-    path.write_text(yaml.safe_dump(doc, sort_keys=False))
-    study = load_study(path)
+    study = _adaptive_drop_study(tmp_path)
     first = run_study(study, progress="quiet")
     with ResultStore(tmp_path / "out") as store:
         run0 = [r for r in store.runs("adaptive") if r.row == 0][0]
