@@ -219,11 +219,11 @@ def write_study_report(study, out: StudyOutcome):
     paras = [study.description or "", f"Study file: {study.path}. Master seed {study.seed}.",
              f"Lab test: {study.labtest.name or 'none (all stages read data)'}; settings: "
              + (", ".join(f"{k} = {v}" for k, v in study.labtest.settings.items()) or "the test's defaults")
-             + "; fidelity: " + ("reduced (below)" if study.fidelity else "full") + ".",
+             + "; fidelity: " + _fidelity_text(study.fidelity) + ".",
              f"Stages run: {', '.join(S.enabled())}."]
-    if study.fidelity:
-        paras.append("Reduced fidelity (stated by the study): " + ", ".join(f"{k} = {v}" for k, v in study.fidelity.items())
-                     if isinstance(study.fidelity, dict) else str(study.fidelity))
+    if study.fidelity and set(study.fidelity) != {"fidelity"}:
+        paras.append("Fidelity settings (stated by the study): "
+                     + ", ".join(f"{k} = {v}" for k, v in study.fidelity.items()))
     sections.append(Section("Study", paragraphs=[p for p in paras if p] + list(out.notes),
                             tables=[Table("Parameters", par), Table("Lab measurements", meas)]))
     with tempfile.TemporaryDirectory() as tmp:
@@ -263,6 +263,18 @@ def _runs_section(study, out, module, table) -> Section | None:
         sec.tables.append(Table("Failed runs (left out of every fit)",
                                 pd.DataFrame(fails, columns=["run", "reason"])))
     return sec
+
+
+def _fidelity_text(fidelity: dict) -> str:
+    """The report's words for a study's ``fidelity``: none, a preset of the lab test (``full``
+    is the source's device and seed), or settings of its own (listed below the line)."""
+    if not fidelity:
+        return "the lab test's defaults"
+    if set(fidelity) == {"fidelity"}:
+        name = fidelity["fidelity"]
+        return "the lab test's full preset" if name == "full" else \
+            f"the lab test's preset {name!r}, reduced (docs/labtests.md)"
+    return "settings stated by the study (below)"
 
 
 def _verdict_section(study, out) -> Section:

@@ -75,3 +75,13 @@ def test_report_renders_its_figures_in_a_browser(tmp_path):
     assert img.size == (1200, 1600)
     lo, hi = img.getextrema()
     assert hi - lo > 100          # not a blank page
+
+
+def test_the_report_names_the_fidelity_a_study_gave():
+    """A study's `fidelity: full` is the lab test's full preset, not a reduction."""
+    from calibrate.pipeline import _fidelity_text
+
+    assert _fidelity_text({}) == "the lab test's defaults"
+    assert _fidelity_text({"fidelity": "full"}) == "the lab test's full preset"
+    assert "preset 'reduced', reduced" in _fidelity_text({"fidelity": "reduced"})
+    assert _fidelity_text({"time_step_fraction": 0.4}) == "settings stated by the study (below)"
