@@ -318,11 +318,12 @@ def calibrate_adaptive(simulate, bounds: dict[str, tuple[float, float]], targets
         picks = []
         Ub, gp_b = U.copy(), gps
         yb = {r: H[r].to_numpy(float) for r in resp}
+        cands = np.vstack([cand_sobol, Uc, U])
+        allowed = _runs_here(cands, U, U_failed)
         for _ in range(min(batch, left)):
             mb = _Models(gp_b, t, z)
             f_best = float(mb.f(Ub).min())
-            cands = np.vstack([cand_sobol, Uc, U])
-            e = np.where(_runs_here(cands, U, U_failed), mb.ei(cands, f_best), -1.0)
+            e = np.where(allowed, mb.ei(cands, f_best), -1.0)
             u = cands[int(np.argmax(e))]
             picks.append(u)
             m_u = mb.mean_sd(u[None, :])[0][0]

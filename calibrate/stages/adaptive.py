@@ -164,8 +164,7 @@ def report_section(study, out, tmp):
         + ". Predicted compromise: " + ", ".join(f"{f} = {v:.4g}" for f, v in res.chosen.items())
         + "; predicted there: " + ", ".join(f"{r} {m:.4g} +/- {sd:.2g}"
                                             for r, (m, sd) in res.predicted.items()) + "."])
-    cols = ["run", "round"] + fs + list(res.targets) + ["seed"] \
-        + (["status"] if "status" in res.history else [])
+    cols = ["run", "round"] + fs + list(res.targets) + ["seed", "status"]
     sec.tables.append(Table("Runs of the adaptive design", res.history[cols]))
     fails = out.failures.get("adaptive") or []
     if fails:
@@ -177,7 +176,7 @@ def report_section(study, out, tmp):
     sec.tables.append(Table("Rounds: the best predicted worst relative error and its 95 % "
                             "half-width", res.rounds))
     H_all = res.history
-    failed = H_all["status"] == "failed" if "status" in H_all else H_all["run"] < 0
+    failed = H_all["status"] == "failed"
     H = H_all[~failed]
 
     def convergence(fig):
