@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Wall time of the virtual lab tests at full scale and at the quickstart's reduced fidelity.
+"""Wall time of the virtual lab tests at full scale and at reduced fidelity.
 
 For each case it prints: seeds, spheres, time step, simulated time, steps, wall time of the
 whole run (placement, simulation, measurement, images), engine time, sphere-steps per second
@@ -20,7 +20,7 @@ Command lines (from the repository root)::
 
     .venv/bin/python benchmarks/bench_labtests.py                       # reduced, then full (~30 min,
                                                                         # 27 of them Study B full)
-    .venv/bin/python benchmarks/bench_labtests.py --fidelity reduced    # the quickstart cases only
+    .venv/bin/python benchmarks/bench_labtests.py --fidelity reduced    # the reduced presets only
     .venv/bin/python benchmarks/bench_labtests.py --fidelity small --tests seed_box   # trend device
     .venv/bin/python benchmarks/bench_labtests.py --tests cylinder_lift --fidelity full --threads 2
     .venv/bin/python benchmarks/bench_labtests.py --tests seed_box --fidelity reduced --threads 1 \

@@ -3,7 +3,7 @@
 
 Each test runs at a reduced fidelity (multi-sphere seeds; the cylinder lift at its
 ``reduced`` preset, the seed box at its ``full_device`` preset: Study B's box, disk and seed
-count with the quickstart's seeds, see dem/labtests/seed_box.py; ``--fidelity small`` is the
+count with the reduced seed box's seeds, see dem/labtests/seed_box.py; ``--fidelity small`` is the
 quick alternative, whose short box loses the rolling-friction trend of the repose angle; ``--fidelity`` picks any preset) with one parameter
 at a time set to three levels over Study B's screening ranges, the others at the test's
 defaults:

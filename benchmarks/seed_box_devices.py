@@ -2,7 +2,7 @@
 """Which reduced seed box can stand in for Study B's?  Both angles, run by run, per device.
 
 Each device is a seed-box preset with overrides (the box, the fill, the disk and its rim,
-the drop); every run uses the quickstart's fixed parameters (restitution seed-seed and
+the drop); every run uses the reduced seed box's fixed parameters (restitution seed-seed and
 seed-wall 0.40, rolling friction seed-wall 0.25, static friction seed-wall 0.50 unless a
 point gives it) and prints the repose angle, the accumulation angle (with its sd over the
 side views), where the seeds ended (box, disk, spilled), whether the flow stopped and when,

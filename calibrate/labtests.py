@@ -291,3 +291,87 @@ class LabTestRef:
     def describe(self) -> dict:
         return {"name": self.name, "settings": self.settings, "context": self.context,
                 "effective_settings": self.effective_settings()}
+
+
+class LabTestSuite:
+    """Several lab tests a study runs at every design point, one after the other, as one
+    lab test: its responses are theirs (names unique over the tests), ``run(params, seed)``
+    gives each test the parameters it takes and the run's seed, and merges the results.
+
+    A study that calibrates against two lab tests (Study A's drop and cylinder lift) needs
+    both responses of every design point from one run record, so that the designs, the
+    surrogates and NSGA-II see one table; the tests share no state (each builds its own
+    simulation).  A run fails when one of its tests fails: the others' responses are kept
+    to look at, as a single test keeps its own.
+    """
+
+    def __init__(self, tests):
+        self.tests = list(tests)
+        if len(self.tests) < 2:
+            raise UserError("a suite of lab tests needs two tests or more")
+        self.name = "+".join(t.name for t in self.tests)
+        params: list[str] = []
+        responses: list[str] = []
+        for t in self.tests:
+            params += [p for p in getattr(t, "parameters", ()) if p not in params]
+            for r in getattr(t, "responses", ()):
+                if r in responses:
+                    raise UserError(f"lab tests {self.name}: response {r!r} is given by two tests")
+                responses.append(r)
+        self.parameters = tuple(params)
+        self.responses = tuple(responses)
+        self.response_units = {k: v for t in self.tests
+                               for k, v in (getattr(t, "response_units", None) or {}).items()}
+        self.settings = {t.name: dict(getattr(t, "settings", None) or {}) for t in self.tests}
+
+    def __repr__(self):
+        return f"LabTestSuite({', '.join(repr(t) for t in self.tests)})"
+
+    def settings_table(self) -> list[tuple]:
+        return [(f"{t.name}.{row[0]}", *row[1:]) for t in self.tests
+                for row in (t.settings_table() if hasattr(t, "settings_table") else [])]
+
+    def run(self, params: dict | None = None, seed: int = 0):
+        from dem.labtests.base import LabResult
+
+        params = dict(params or {})
+        unknown = sorted(set(params) - set(self.parameters))
+        if unknown:
+            raise UserError(f"lab tests {self.name} do not take parameter {unknown[0]!r}; they "
+                            f"take: {', '.join(self.parameters)}")
+        out = LabResult(responses={})
+        failures = []
+        for t in self.tests:
+            taken = set(getattr(t, "parameters", ()))
+            result = t.run({k: v for k, v in params.items() if k in taken}, seed)
+            out.responses.update(getattr(result, "responses", None) or {})
+            out.images.update(getattr(result, "images", None) or {})
+            # the tests' arrays and facts share names (positions, steps): keep them apart
+            for attr in ("snapshot", "curves", "info"):
+                for k, v in (getattr(result, attr, None) or {}).items():
+                    getattr(out, attr)[f"{t.name}.{k}"] = v
+            why = str(getattr(result, "failure", "") or "")
+            if why:
+                failures.append(f"{t.name}: {why}")
+        out.failure = "; ".join(failures)
+        return out
+
+
+@dataclass(frozen=True)
+class LabTestSuiteRef:
+    """The picklable recipe of a :class:`LabTestSuite`: one :class:`LabTestRef` per test."""
+
+    parts: tuple
+
+    @property
+    def name(self) -> str:
+        return "+".join(p.name for p in self.parts)
+
+    def build(self) -> LabTestSuite:
+        return LabTestSuite([p.build() for p in self.parts])
+
+    def effective_settings(self) -> dict | None:
+        return {p.name: p.effective_settings() for p in self.parts}
+
+    def describe(self) -> dict:
+        return {"name": self.name, "suite": [p.describe() for p in self.parts]}

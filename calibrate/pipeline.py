@@ -54,6 +54,7 @@ class StudyOutcome:
     warnings: list = field(default_factory=list)        # surrogate quality, bounds, ...
     builds: list = field(default_factory=list)          # distinct builds of the stored runs
     adaptive: object = None                             # AdaptiveResult of the adaptive stage
+    verification_rounds: list = field(default_factory=list)   # refine: every point verified
 
 
 class _Clock:
@@ -165,8 +166,9 @@ def _say_if_compiling(study, prog) -> bool:
     try:
         import dem
 
-        rolling = study.labtest_settings().get("rolling_model", "constant_torque")
-        cached = dem.ContactModel(rolling=rolling).compiled()
+        cached = all(dem.ContactModel(rolling=study.labtest_settings(spec).get(
+                         "rolling_model", "constant_torque")).compiled()
+                     for spec in study.labtests if spec.name)
     except Exception:       # an unusual lab test or model: nothing to say, nothing broken
         return False
     if not cached:
@@ -206,6 +208,23 @@ def _pipeline(study, out, clock, runner, ref, store, prog):
 
 
 # ====================================================================== report
+def _labtest_lines(study) -> list[str]:
+    """The report's lines on the lab test(s): name, settings, fidelity as the study states it."""
+    lines = []
+    if len(study.labtests) > 1:
+        lines.append(f"Lab tests: {', '.join(t.name for t in study.labtests)}; each run makes "
+                     "them one after the other with the same parameters and seed.")
+    for spec in study.labtests:
+        lines.append(f"Lab test: {spec.name or 'none (all stages read data)'}; settings: "
+                     + (", ".join(f"{k} = {v}" for k, v in spec.settings.items()) or "the test's defaults")
+                     + "; fidelity: " + _fidelity_text(spec.fidelity) + ".")
+        if spec.fidelity and set(spec.fidelity) != {"fidelity"}:
+            of = f" of {spec.name}" if len(study.labtests) > 1 else ""
+            lines.append(f"Fidelity settings{of} (stated by the study): "
+                         + ", ".join(f"{k} = {v}" for k, v in spec.fidelity.items()))
+    return lines
+
+
 def write_study_report(study, out: StudyOutcome):
     """Save the report content of a study outcome and build report.html / report.md."""
     import tempfile
@@ -217,13 +236,8 @@ def write_study_report(study, out: StudyOutcome):
     meas = pd.DataFrame([{"response": m.response, "mean": m.mean, "sd": m.sd, "n": m.n}
                          for m in study.measurements.values()])
     paras = [study.description or "", f"Study file: {study.path}. Master seed {study.seed}.",
-             f"Lab test: {study.labtest.name or 'none (all stages read data)'}; settings: "
-             + (", ".join(f"{k} = {v}" for k, v in study.labtest.settings.items()) or "the test's defaults")
-             + "; fidelity: " + _fidelity_text(study.fidelity) + ".",
+             *_labtest_lines(study),
              f"Stages run: {', '.join(S.enabled())}."]
-    if study.fidelity and set(study.fidelity) != {"fidelity"}:
-        paras.append("Fidelity settings (stated by the study): "
-                     + ", ".join(f"{k} = {v}" for k, v in study.fidelity.items()))
     sections.append(Section("Study", paragraphs=[p for p in paras if p] + list(out.notes),
                             tables=[Table("Parameters", par), Table("Lab measurements", meas)]))
     with tempfile.TemporaryDirectory() as tmp:

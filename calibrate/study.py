@@ -35,7 +35,7 @@ import hashlib
 import json
 import math
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -145,13 +145,15 @@ class WallMaterial:
 
 @dataclass(frozen=True)
 class LabTestSpec:
-    """The lab test: registry name (None: every stage reads data), the wall material it is
-    made of, the user's settings (as typed, unit suffixes included) and the responses used."""
+    """A lab test: registry name (None: every stage reads data), the wall material it is
+    made of, the user's settings and fidelity (as typed, unit suffixes included) and the
+    responses used."""
 
     name: str | None
     wall: str | None
     settings: dict
     responses: tuple[str, ...]
+    fidelity: dict = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -222,8 +224,7 @@ class Study:
     runner: RunnerConfig
     material: SeedMaterial | None
     walls: dict
-    labtest: LabTestSpec
-    fidelity: dict
+    labtests: tuple[LabTestSpec, ...]
     measurements: dict
     parameters: tuple[Parameter, ...]
     fixed: dict
@@ -231,8 +232,23 @@ class Study:
 
     # ---------------------------------------------------------------- look-ups
     @property
+    def labtest(self) -> LabTestSpec:
+        """The lab test of a one-test study; of a study with several (``labtests:``), the
+        first (code that handles several iterates over :attr:`labtests`)."""
+        return self.labtests[0]
+
+    @property
+    def fidelity(self) -> dict:
+        """The fidelity of the (first) lab test, as typed."""
+        return self.labtest.fidelity
+
+    @property
     def responses(self) -> tuple[str, ...]:
-        return self.labtest.responses
+        return tuple(r for spec in self.labtests for r in spec.responses)
+
+    @property
+    def has_labtest(self) -> bool:
+        return any(spec.name is not None for spec in self.labtests)
 
     def parameter(self, name: str) -> Parameter:
         for p in self.parameters:
@@ -265,8 +281,10 @@ class Study:
         return derive_seed(self.seed, stage, 0, 0)
 
     # ---------------------------------------------------------------- lab test
-    def material_context(self) -> dict:
-        """The material as the standard constructor keywords of a lab test (SI)."""
+    def material_context(self, spec: LabTestSpec | None = None) -> dict:
+        """The material, and the wall of lab test ``spec`` (default: the first), as the
+        standard constructor keywords of a lab test (SI)."""
+        spec = self.labtest if spec is None else spec
         ctx = {}
         m = self.material
         if m is not None:
@@ -277,31 +295,36 @@ class Study:
                 ctx["seed_volume_mean"] = m.volume.mean
                 ctx["seed_volume_sd"] = m.volume.sd
                 ctx["volume_truncate"] = m.volume.truncate_sd
-        wall = self.walls.get(self.labtest.wall) if self.labtest.wall else None
+        wall = self.walls.get(spec.wall) if spec.wall else None
         if wall is not None:
             ctx["wall_density"] = wall.density
             ctx["wall_shear_modulus"] = wall.shear_modulus
             ctx["wall_poisson"] = wall.poisson
         return ctx
 
-    def labtest_settings(self) -> dict:
-        """The settings passed to the lab test: ``labtest.settings`` and ``fidelity``."""
-        return {**self.labtest.settings, **self.fidelity}
+    def labtest_settings(self, spec: LabTestSpec | None = None) -> dict:
+        """The settings passed to lab test ``spec`` (default: the first): its settings and
+        fidelity."""
+        spec = self.labtest if spec is None else spec
+        return {**spec.settings, **spec.fidelity}
 
     def labtest_ref(self):
-        """The picklable recipe of the lab test (:class:`calibrate.labtests.LabTestRef`)."""
-        from calibrate.labtests import LabTestRef
+        """The picklable recipe of the lab test (:class:`calibrate.labtests.LabTestRef`), or
+        of the lab tests a run makes one after the other (:class:`~calibrate.labtests.LabTestSuiteRef`)."""
+        from calibrate.labtests import LabTestRef, LabTestSuiteRef
 
-        if self.labtest.name is None:
+        if not self.has_labtest:
             raise UserError(f"study {self.path}: no lab test named (key labtest.name); every "
                             "stage takes its responses from data")
-        return LabTestRef.of(self.labtest.name, self.labtest_settings(), self.material_context())
+        refs = tuple(LabTestRef.of(spec.name, self.labtest_settings(spec), self.material_context(spec))
+                     for spec in self.labtests)
+        return refs[0] if len(refs) == 1 else LabTestSuiteRef(refs)
 
     def base_params(self) -> dict[str, float]:
         """Lab-test parameters (SI) every run shares: material values the test takes, then
         the fixed parameters."""
         out: dict[str, float] = {}
-        accepted = _labtest_parameters(self.labtest.name)
+        accepted = _union(_labtest_parameters(spec.name) for spec in self.labtests)
         m = self.material
         if m is not None:
             for lab, v in (("seed_density", m.dem_density), ("seed_shear_modulus", m.shear_modulus),
@@ -367,6 +390,7 @@ _TOP_KEYS = {
     "output": "results folder", "replicates": "runs per design point", "on_failure":
     "continue | stop", "runner": "workers or scheduler", "material": "the seed material",
     "walls": "device materials", "labtest": "the lab test", "fidelity": "lab-test settings",
+    "labtests": "several lab tests, each run at every design point",
     "measurements": "lab measurements", "parameters": "calibrated parameters",
     "fixed": "fixed lab-test parameters", "stages": "the stages",
 }
@@ -375,6 +399,7 @@ _MATERIAL_KEYS = {"name": "", "length_mm": "", "width_mm": "", "thickness_mm": "
                   "shear_modulus_mpa": "", "poisson": ""}
 _WALL_KEYS = {"density_kg_m3": "", "shear_modulus_mpa": "", "poisson": ""}
 _LABTEST_KEYS = {"name": "", "wall": "", "settings": "", "responses": ""}
+_LABTESTS_ITEM_KEYS = {**_LABTEST_KEYS, "fidelity": ""}
 _MEAS_KEYS = {"mean": "", "sd": "", "n": "", "unit": ""}
 _PARAM_KEYS = {"name": "", "symbol": "", "maps_to": "", "unit": "", "low": "", "high": "",
                "hold": "", "description": ""}
@@ -440,57 +465,45 @@ def _build(rd: Reader, doc, path: Path) -> Study:
     runner = _runner(rd, top.get("runner"))
     material = _material(rd, top["material"]) if "material" in top else None
     walls = _walls(rd, top.get("walls"))
-    labtest_raw = rd.mapping("labtest", top.get("labtest"), _LABTEST_KEYS)
-    lab_name = None
-    lab_cls = None
-    if "name" in labtest_raw:
-        from calibrate.labtests import LABTESTS, labtest_class
-
-        lab_name = rd.text("labtest.name", labtest_raw["name"], list(LABTESTS))
-        try:
-            lab_cls = labtest_class(lab_name)
-        except UserError as exc:
-            raise rd.error("labtest.name", str(exc), ", ".join(LABTESTS.available())) from None
-    wall = None
-    if "wall" in labtest_raw:
-        if not walls:
-            raise rd.error("labtest.wall", "no walls are defined (key walls)",
-                           "walls: {NAME: {density_kg_m3, shear_modulus_mpa, poisson}}")
-        wall = rd.text("labtest.wall", labtest_raw["wall"], list(walls))
-    elif len(walls) == 1:
-        wall = next(iter(walls))
-    elif len(walls) > 1 and lab_name is not None:
-        raise rd.error("labtest", "missing key 'wall': several wall materials are defined",
-                       ", ".join(walls))
-    settings = rd.mapping("labtest.settings", labtest_raw.get("settings"),
-                          AnyKeys(), what="a mapping of settings")
-    fidelity = top.get("fidelity")
-    if isinstance(fidelity, str):        # a lab test's named preset: fidelity: reduced
-        fidelity = {"fidelity": rd.text("fidelity", fidelity, what="a preset name")}
-    fidelity = rd.mapping("fidelity", fidelity, AnyKeys(),
-                          what="a mapping of settings (or a preset name)")
-    both = sorted(set(settings) & set(fidelity))
-    if both:
-        raise rd.error(f"fidelity.{both[0]}", f"{both[0]!r} is also in labtest.settings; give it once",
-                       "each setting in labtest.settings or in fidelity")
-
-    declared = tuple(getattr(lab_cls, "responses", ()) or ())
-    if "responses" in labtest_raw:
-        if declared:
-            responses = rd.name_list("labtest.responses", labtest_raw["responses"], declared,
-                                     f"responses of lab test {lab_name!r}")
-        else:
-            responses = _free_names(rd, "labtest.responses", labtest_raw["responses"])
-    elif declared:
-        responses = declared
+    if "labtests" in top:
+        for key in ("labtest", "fidelity"):
+            if key in top:
+                raise rd.error(key, f"{key!r} is given beside 'labtests'; a study with several lab "
+                               "tests gives each its own name, wall, settings, fidelity and responses",
+                               "labtest (and fidelity) for one test, or labtests: [...] for several")
+        items = rd.sequence("labtests", top["labtests"], "a list of lab tests")
+        if not items:
+            raise rd.error("labtests", "the list is empty", "one entry per lab test")
+        read = []
+        for i, raw in enumerate(items):
+            where = f"labtests[{i}]"
+            entry = rd.mapping(where, raw, _LABTESTS_ITEM_KEYS, required=("name", "responses"))
+            read.append(_labtest_spec(rd, where, entry, entry.get("fidelity"), f"{where}.fidelity",
+                                      walls))
+        names = [spec.name for spec, _ in read]
+        if len(set(names)) < len(names):
+            dup = next(n for n in names if names.count(n) > 1)
+            raise rd.error("labtests", f"lab test {dup!r} is named twice",
+                           "each lab test once (one test gives all its responses in one run)")
+        seen: dict = {}
+        for i, (spec, _) in enumerate(read):
+            for r in spec.responses:
+                if r in seen:
+                    raise rd.error(f"labtests[{i}].responses", f"response {r!r} is also a response "
+                                   f"of lab test {seen[r]!r}", "response names unique over the lab tests")
+                seen[r] = spec.name
     else:
-        raise rd.error("labtest", "missing key 'responses'" + (
-            f" (lab test {lab_name!r} does not declare its responses)" if lab_name else
-            " (a study without a lab test names the responses of its data files)"),
-            "a list of response names")
-    measurements = _measurements(rd, top.get("measurements"), responses,
-                                 getattr(lab_cls, "response_units", None) or {})
-    accepted = tuple(getattr(lab_cls, "parameters", ())) if lab_cls is not None else None
+        labtest_raw = rd.mapping("labtest", top.get("labtest"), _LABTEST_KEYS)
+        read = [_labtest_spec(rd, "labtest", labtest_raw, top.get("fidelity"), "fidelity", walls)]
+    labtests = tuple(spec for spec, _ in read)
+    classes = [cls for _, cls in read]
+    responses = tuple(r for spec in labtests for r in spec.responses)
+    units = {}
+    for cls in classes:
+        units.update(getattr(cls, "response_units", None) or {})
+    measurements = _measurements(rd, top.get("measurements"), responses, units)
+    accepted = (_union(getattr(cls, "parameters", ()) for cls in classes)
+                if all(cls is not None for cls in classes) else None)
     parameters = _parameters(rd, top.get("parameters"), accepted, responses)
     fixed = _fixed(rd, top.get("fixed"), accepted, parameters)
     if material is not None and accepted is not None:
@@ -505,13 +518,74 @@ def _build(rd: Reader, doc, path: Path) -> Study:
                          replicates, seed, path)
     study = Study(path=path, name=name, description=description, seed=seed, output=output,
                   replicates=replicates, on_failure=on_failure, runner=runner, material=material,
-                  walls=walls, labtest=LabTestSpec(lab_name, wall, dict(settings), responses),
-                  fidelity=dict(fidelity), measurements=measurements, parameters=parameters,
-                  fixed=fixed, stages=stages)
+                  walls=walls, labtests=labtests, measurements=measurements,
+                  parameters=parameters, fixed=fixed, stages=stages)
     _check_coherence(rd, study)
-    if lab_name is not None:
-        _check_labtest_builds(rd, study, settings, fidelity)
+    for i, spec in enumerate(labtests):
+        if spec.name is not None:
+            where = "labtest" if len(labtests) == 1 and "labtests" not in top else f"labtests[{i}]"
+            _check_labtest_builds(rd, study, spec, where)
     return study
+
+
+def _union(groups) -> tuple[str, ...]:
+    out: list[str] = []
+    for g in groups:
+        out += [x for x in g if x not in out]
+    return tuple(out)
+
+
+def _labtest_spec(rd, where: str, raw: dict, fidelity, fidelity_where: str, walls: dict):
+    """One lab test as typed (``labtest`` with the top-level ``fidelity``, or an entry of
+    ``labtests`` with its own): its :class:`LabTestSpec` and registered class (None for a
+    study without a lab test)."""
+    lab_name = None
+    lab_cls = None
+    if "name" in raw:
+        from calibrate.labtests import LABTESTS, labtest_class
+
+        lab_name = rd.text(f"{where}.name", raw["name"], list(LABTESTS))
+        try:
+            lab_cls = labtest_class(lab_name)
+        except UserError as exc:
+            raise rd.error(f"{where}.name", str(exc), ", ".join(LABTESTS.available())) from None
+    wall = None
+    if "wall" in raw:
+        if not walls:
+            raise rd.error(f"{where}.wall", "no walls are defined (key walls)",
+                           "walls: {NAME: {density_kg_m3, shear_modulus_mpa, poisson}}")
+        wall = rd.text(f"{where}.wall", raw["wall"], list(walls))
+    elif len(walls) == 1:
+        wall = next(iter(walls))
+    elif len(walls) > 1 and lab_name is not None:
+        raise rd.error(where, "missing key 'wall': several wall materials are defined",
+                       ", ".join(walls))
+    settings = rd.mapping(f"{where}.settings", raw.get("settings"),
+                          AnyKeys(), what="a mapping of settings")
+    if isinstance(fidelity, str):        # a lab test's named preset: fidelity: reduced
+        fidelity = {"fidelity": rd.text(fidelity_where, fidelity, what="a preset name")}
+    fidelity = rd.mapping(fidelity_where, fidelity, AnyKeys(),
+                          what="a mapping of settings (or a preset name)")
+    both = sorted(set(settings) & set(fidelity))
+    if both:
+        raise rd.error(f"{fidelity_where}.{both[0]}", f"{both[0]!r} is also in {where}.settings; "
+                       "give it once", f"each setting in {where}.settings or in {fidelity_where}")
+
+    declared = tuple(getattr(lab_cls, "responses", ()) or ())
+    if "responses" in raw:
+        if declared:
+            responses = rd.name_list(f"{where}.responses", raw["responses"], declared,
+                                     f"responses of lab test {lab_name!r}")
+        else:
+            responses = _free_names(rd, f"{where}.responses", raw["responses"])
+    elif declared:
+        responses = declared
+    else:
+        raise rd.error(where, "missing key 'responses'" + (
+            f" (lab test {lab_name!r} does not declare its responses)" if lab_name else
+            " (a study without a lab test names the responses of its data files)"),
+            "a list of response names")
+    return LabTestSpec(lab_name, wall, dict(settings), responses, dict(fidelity)), lab_cls
 
 
 def _free_names(rd, path, value) -> tuple[str, ...]:
@@ -772,8 +846,7 @@ def _fixed(rd, raw, accepted, parameters) -> dict:
 
 
 def _check_coherence(rd, study: Study):
-    lab = study.labtest.name
-    if study.runs_dem and lab is None:
+    if study.runs_dem and not study.has_labtest:
         first = next(s for s in DESIGN_STAGES
                      if getattr(study.stages, s) is not None and getattr(study.stages, s).data is None)
         raise rd.error(f"stages.{first}", "this stage runs the lab test, and no lab test is named "
@@ -782,7 +855,8 @@ def _check_coherence(rd, study: Study):
         for i, p in enumerate(study.parameters):
             if p.maps_to is None:
                 raise rd.error(f"parameters[{i}]", "missing key 'maps_to' (DEM runs need the "
-                               "lab-test parameter)", ", ".join(_labtest_parameters(lab)))
+                               "lab-test parameter)",
+                               ", ".join(_union(_labtest_parameters(t.name) for t in study.labtests)))
     if not study.parameters and any(getattr(study.stages, s) is not None for s in DESIGN_STAGES[:3]):
         raise rd.error("parameters", "no parameters to design runs over", "a list of parameters")
     # designs known now must stay inside the physical range of every lab-test parameter
@@ -790,7 +864,7 @@ def _check_coherence(rd, study: Study):
     for stage in DESIGN_STAGES:
         st = getattr(study.stages, stage)
         known = getattr(STAGES[stage], "design_known_at_load", None)
-        if (st is None or st.data is not None or study.labtest.name is None or known is None
+        if (st is None or st.data is not None or not study.has_labtest or known is None
                 or not known(st)):
             continue
         key = STAGES[stage].DESIGN_KEY
@@ -810,23 +884,29 @@ def _check_coherence(rd, study: Study):
             _read_data(study, s, rd=rd)
 
 
-def _check_labtest_builds(rd, study: Study, settings, fidelity):
+def _check_labtest_builds(rd, study: Study, spec: LabTestSpec, where: str):
+    """Build lab test ``spec`` (read at ``where``: ``labtest``, whose fidelity is the
+    top-level ``fidelity``, or ``labtests[i]``) once, so that a setting it refuses is an
+    error naming the key now, not a failed run later."""
     from calibrate.labtests import SETTING_UNITS, SettingError, make_labtest, to_si_settings
 
-    for where, d in (("labtest.settings", settings), ("fidelity", fidelity)):
+    settings, fidelity = spec.settings, spec.fidelity
+    s_where = f"{where}.settings"
+    f_where = "fidelity" if where == "labtest" else f"{where}.fidelity"
+    for path, d in ((s_where, settings), (f_where, fidelity)):
         try:
-            to_si_settings(d, where)
+            to_si_settings(d, path)
         except SettingError as exc:
-            raise rd.error(f"{where}.{exc.key}", exc.detail, exc.allowed) from None
+            raise rd.error(f"{path}.{exc.key}", exc.detail, exc.allowed) from None
     try:
-        make_labtest(study.labtest.name, study.labtest_settings(), study.material_context())
+        make_labtest(spec.name, study.labtest_settings(spec), study.material_context(spec))
     except SettingError as exc:
-        where = "fidelity" if exc.key in fidelity else "labtest.settings"
-        raise rd.error(f"{where}.{exc.key}", exc.detail, exc.allowed) from None
+        path = f_where if exc.key in fidelity else s_where
+        raise rd.error(f"{path}.{exc.key}", exc.detail, exc.allowed) from None
     except UserError as exc:
         # the lab test refused a value: find the setting its message names
         msg = str(exc)
-        key = "fidelity" if fidelity and not settings else "labtest.settings"
+        key = f_where if fidelity and not settings else s_where
         allowed = "what the lab test's message says"
         for k in sorted(list(settings) + list(fidelity), key=len, reverse=True):
             stem, unit = k, None
@@ -835,7 +915,7 @@ def _check_labtest_builds(rd, study: Study, settings, fidelity):
                     stem, unit = k[: -len(suffix)], (suffix[1:], factor, si)
                     break
             if re.search(rf"\b{re.escape(stem)}\b", msg):
-                key = f"{'labtest.settings' if k in settings else 'fidelity'}.{k}"
+                key = f"{s_where if k in settings else f_where}.{k}"
                 if unit is not None:
                     allowed += (f" (in SI: {k} is passed as {stem} in {unit[2]}, x {unit[1]:g})")
                 break
@@ -1080,15 +1160,18 @@ def summarize(study: Study) -> list[str]:
         if m.poisson is not None:
             bits.append(f"nu {m.poisson:g}")
         L.append(f"  material {m.name}: " + ", ".join(bits))
-    lab = study.labtest
-    if lab.name:
-        L.append(f"  lab test {lab.name}" + (f" (wall {lab.wall})" if lab.wall else "")
-                 + f"; responses {', '.join(lab.responses)}")
-        if study.labtest_settings():
-            L.append("  settings " + ", ".join(f"{k}={v}" for k, v in study.labtest_settings().items())
-                     + (" (fidelity: " + ", ".join(study.fidelity) + ")" if study.fidelity else ""))
-    else:
-        L.append(f"  no lab test: responses {', '.join(lab.responses)} from data files")
+    for lab in study.labtests:
+        if lab.name:
+            L.append(f"  lab test {lab.name}" + (f" (wall {lab.wall})" if lab.wall else "")
+                     + f"; responses {', '.join(lab.responses)}")
+            if study.labtest_settings(lab):
+                L.append("  settings " + ", ".join(f"{k}={v}" for k, v in study.labtest_settings(lab).items())
+                         + (" (fidelity: " + ", ".join(lab.fidelity) + ")" if lab.fidelity else ""))
+        else:
+            L.append(f"  no lab test: responses {', '.join(lab.responses)} from data files")
+    if len(study.labtests) > 1:
+        L.append(f"  each run makes the {len(study.labtests)} lab tests one after the other, "
+                 "with the same parameters and seed")
     for r, m in study.measurements.items():
         L.append(f"  measured {r}: {m.mean:g} +/- {m.sd:g} (n = {m.n})")
     for p in study.parameters:

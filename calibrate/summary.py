@@ -78,10 +78,13 @@ def verdict(study, out) -> tuple[bool | None, str]:
                           f"{point}.")
         return None, "Not verified: no verification stage ran."
     v = out.verification[0]
+    rounds = len(out.verification_rounds)
+    turn = (f" (the point chosen again after {rounds - 1} that did not verify; see the "
+            "verification section)") if rounds > 1 else ""
     if v.passed:
         return True, (f"Calibrated and verified: at {point or 'the given point'} every response "
                       f"is within {v.tolerance_pct:g} % of the lab and not significantly "
-                      f"different from it (p > {v.alpha:g}).")
+                      f"different from it (p > {v.alpha:g}){turn}.")
     bad = [f"{name} {r['verdict']} ({r['rel_error_pct']:.1f} % off, p = {r['p']:.3g})"
            for name, r in v.table.iterrows() if not r["passed"]]
     why = ""
@@ -91,8 +94,8 @@ def verdict(study, out) -> tuple[bool | None, str]:
         why = (" The fitted models said so before verification: "
                + (f"{', '.join(missing)} cannot reach the lab value in the bounds."
                   if missing else "the targets cannot be met together in the bounds."))
-    return False, (f"Not calibrated: at {point or 'the given point'} the DEM re-runs do not "
-                   f"match the lab: {'; '.join(bad)}.{why}")
+    return False, (f"Not calibrated: at {point or 'the given point'}{turn} the DEM re-runs do "
+                   f"not match the lab: {'; '.join(bad)}.{why}")
 
 
 def next_steps(study, out) -> list[str]:
@@ -138,6 +141,10 @@ def summary_document(study, out, build: dict | None = None) -> dict:
         v = out.verification[0]
         doc["verification"] = v.rows()
         doc["pass_rule"] = pass_rule(v.tolerance_pct, v.alpha, v.test)
+        if out.verification_rounds:
+            doc["verification_rounds"] = [
+                {"stage": r["stage"], "point": _clean(r["point"]), "passed": r["result"].passed,
+                 "rows": r["result"].rows()} for r in out.verification_rounds]
         if len(out.verification) > 1:
             doc["more_points"] = [{"point": _clean(out.verified_points[k]) if k < len(out.verified_points) else None,
                                    "passed": x.passed, "rows": x.rows()}

@@ -3,7 +3,8 @@
 #   calibrate run studies/cottonseed_stacking.yaml --workers 2
 # Plackett-Burman on the seed-seed contact parameters A, B, C (12 runs, 8 dummy columns),
 # steepest ascent toward the lab angle, central composite on the significant factors over the
-# path's bracketing steps, NSGA-II target matching, 5 verification runs.
+# path's bracketing steps, NSGA-II target matching, 8 verification runs (and 8 more at a
+# point chosen again if the first does not verify).
 # Differences from the source: the seeds are rigid 5-sphere clumps (the source bonded
 # 440-sphere seeds, hence its bond factors D..H among the stacking factors; bonds do not
 # change a rigid seed's shape, so they are left out here), and a central composite replaces
@@ -73,6 +74,9 @@ stages:
     generations: 600
     compromise: minimax
   verification:
-    replicates: 5
+    # one full-scale run scatters by about 1.1 deg and 3 % is 0.75 deg: 8 replicates put the
+    # mean's standard error near 0.4 deg (docs/validation/cottonseed_stacking/)
+    replicates: 8
     alpha: 0.05
     test: welch
+    refine: 1        # a point that does not verify gives its runs to the surrogate; one more

@@ -1,86 +1,87 @@
 # The embedded default study: README's first command runs it.
 #   calibrate run studies/quickstart.yaml
-# A real calibration at reduced fidelity: Study B's seed box (coated cotton seed), the
-# seed-seed static friction X7 and rolling friction X8 against the repose angle in the box and
-# the accumulation angle on the disk, both at once: a rotatable central composite (11 DEM
-# runs), a full quadratic with ANOVA and a Gaussian process, NSGA-II on the two relative
-# errors, 3 verification runs at the compromise, t-tests, report.  Its result: NOT calibrated
-# (the device cannot reach the lab's accumulation angle; said before verification).
+# A real two-response calibration at reduced fidelity, on Study A (bare cotton seed) and two
+# of its lab tests, each DEM run making both: the free drop on steel (restitution, lab 0.46)
+# and the cylinder lift (stacking angle, lab 24.92 deg).  Two parameters: the seed-steel
+# restitution e_sw (the drop's rebound, and the pile's seeds hitting the plate) and the
+# seed-seed sliding friction B (the pile).  A rotatable central composite (12 DEM runs),
+# a full quadratic with ANOVA and a Gaussian process, NSGA-II on the two relative errors,
+# 10 verification runs at the compromise (and 10 more at a point chosen again, if the first
+# does not verify), t-tests, report.
 #
-# REDUCED FIDELITY (stated here and in the report): 2-sphere seeds instead of 5; a box 100 mm
-# long and 20 mm wide filled to 80 mm (929 seeds instead of 5,272); a disk of 50 mm
-# with a 5 mm rim instead of 62 mm / 20 mm (so that the few seeds that run out pile up above
-# the rim); seed shear modulus x 0.02 and 30 % of the Rayleigh time as the step; the flow is
-# cut at 1.5 s.  Its angles are those of this small device, not Study B's: the study shows
-# the method end to end in minutes.  studies/coated_cottonseed_repose.yaml is the full one.
-# These settings are also the seed_box preset `fidelity: reduced` (dem/labtests/seed_box.py).
-name: quickstart - seed box, two friction parameters against two angles (reduced)
+# REDUCED FIDELITY of the cylinder lift (stated here and in the report): 50 g of seed instead
+# of 100 g, the seed 50 times softer, 25 % of the Rayleigh time as the step, with the 5-sphere
+# seed and the rolling law of the full study (studies/cottonseed_stacking.yaml).  Half the
+# seed stands about 2 deg below the full device at the same parameters; the softer seed moves
+# the angle by less than its spread (docs/validation/quickstart-device.md).  So its B is this
+# device's, not Study A's: the study shows the method end to end in minutes.  The drop runs
+# as in studies/drop_restitution.yaml.  The seed-seed restitution and rolling friction are
+# held at the full-scale stacking calibration's values (docs/validation/cottonseed_stacking/).
+#
+# The reduced seed box of Study B, whose angles cannot reach that lab's pair (said before its
+# verification), is studies/coated_cottonseed_repose_reduced.yaml.
+name: quickstart - drop and cylinder lift, two parameters against two lab tests (reduced)
 description: >
-  Reduced-fidelity calibration of the seed-seed static friction (X7) and rolling friction (X8)
-  of coated cotton seed against the repose and accumulation angles of Study B's seed box.
+  Reduced-fidelity calibration of the seed-steel restitution (e_sw) and the seed-seed sliding
+  friction (B) of bare cotton seed against Study A's drop restitution and stacking angle.
 seed: 1
 output: results/quickstart
 runner: {workers: 2}
 material:
-  name: coated cotton seed (Zhongmian-96A)
-  length_mm: 9.04
-  width_mm: 4.66
-  thickness_mm: 4.06
-  volume_mm3: {mean: 59.15, sd: 7.69, truncate_sd: 3}
-  density_kg_m3: 979.3
-  shear_modulus_mpa: 9.0
-  poisson: 0.30
+  name: bare cotton seed (Xinluzao 84)
+  length_mm: 9.32
+  width_mm: 5.00
+  thickness_mm: 4.57
+  volume_mm3: {mean: 75.13, sd: 9.56, truncate_sd: 3}
+  density_kg_m3: 954
+  shear_modulus_mpa: 13.2        # SPEC: taken as the DEM shear modulus
+  poisson: 0.19
 walls:
-  plexiglass: {density_kg_m3: 1180, shear_modulus_mpa: 177, poisson: 0.499}
-labtest:
-  name: seed_box
-  wall: plexiglass
-  responses: [repose_angle, accumulation_angle]
-fidelity:
-  n_spheres: 2
-  box_length_mm: 100
-  count_scale: 0.4
-  fill_height_mm: 80
-  disk_diameter_mm: 50
-  rim_height_mm: 5
-  shear_modulus_scale: 0.02
-  time_step_fraction: 0.3
-  flow_time_cap: 1.5
-  fill_time_cap: 0.4
+  steel: {density_kg_m3: 7800, shear_modulus_mpa: 79000, poisson: 0.3}
+labtests:
+  - name: drop
+    settings:
+      drop_height_mm: 150            # Study A's drop height
+      release_height_sd_mm: 1.0      # hand-release scatter of the drop height
+    fidelity: {time_step_fraction: 0.02}
+    responses: [restitution]
+  - name: cylinder_lift
+    settings: {seed_mass_g: 100, lift_speed: 0.05, n_spheres: 5,
+               rolling_model: constant_torque_fixed, rolling_lever_mm: 0.35}
+    # 50 g of the 100 g, the seed 50 times softer, 25 % of the Rayleigh time as the step
+    fidelity: {mass_scale: 0.5, shear_modulus_scale: 0.02, time_step_fraction: 0.25,
+               pixel_size_mm: 0.3}
+    responses: [stacking_angle]
 measurements:
-  repose_angle: {mean: 34.70, sd: 0.49, n: 10}
-  accumulation_angle: {mean: 29.05, sd: 0.32, n: 10}
+  restitution: {mean: 0.46, sd: 0.037, n: 10}      # SPEC: free drop from 150 mm
+  stacking_angle: {mean: 24.92, sd: 0.5, n: 5}     # SPEC: mean of 5; the source gives no sd (0.5 assumed)
 parameters:
-  - {name: X7, description: static friction seed-seed, maps_to: friction_seed_seed, unit: "-", low: 0.13, high: 0.27}
-  - {name: X8, description: rolling friction seed-seed, maps_to: rolling_friction_seed_seed, unit: "-", low: 0.02, high: 0.08}
+  - {name: e_sw, description: seed-steel restitution, maps_to: restitution_seed_wall, unit: "-", low: 0.35, high: 0.60}
+  - {name: B, description: seed-seed sliding friction, maps_to: friction_seed_seed, unit: "-", low: 0.23, high: 0.46}
 fixed:
-  restitution_seed_seed: 0.40
-  restitution_seed_wall: 0.40
-  friction_seed_wall: 0.50
-  rolling_friction_seed_wall: 0.25
+  restitution_seed_seed: 0.2694      # the full-scale stacking calibration
+  rolling_friction_seed_seed: 0.212  # the full-scale stacking calibration
+  friction_seed_wall: 0.51           # lab, seed on steel
+  rolling_friction_seed_wall: 0.21   # lab, seed on steel
 stages:
   response_surface:
     design: ccd
-    factors: [X7, X8]
+    factors: [e_sw, B]
     alpha: rotatable
-    center: 3
+    center: 4                        # 12 runs: six rounds of the two workers, as 11 would take
   surrogate: {kind: quadratic, model: full}
   optimization:
     objectives:
-      - {response: repose_angle, kind: relative_error}
-      - {response: accumulation_angle, kind: relative_error}
-    population: 200
-    generations: 600
+      - {response: restitution, kind: relative_error}
+      - {response: stacking_angle, kind: relative_error}
+    population: 100                  # two factors: the same compromise to 4 digits as 200 x 600
+    generations: 200                 #   on this study's runs, in a fifth of the time
     compromise: minimax
-    bounds: {X7: [0.1, 0.3], X8: [0.01, 0.09]}
-    allow_extrapolation: true
-    # This small device cannot give the lab's pair of angles in this box (its accumulation
-    # angle stays 9-24 deg over the machines it ran on, below the lab's 29.05; docs/validation/quickstart-device.md says
-    # why): the reachability report says so after the response surface.  The quickstart goes on to verify anyway, to show the whole workflow
-    # and a verification that confirms the finding; a study of your own should keep the
-    # default, stop.
-    on_unreachable: continue
   verification:
-    replicates: 3
+    # one run scatters by about 1.1 deg and 3 % is 0.75 deg: 10 replicates put the mean's
+    # standard error at about 0.35 deg (docs/validation/quickstart-device.md)
+    replicates: 10
     alpha: 0.05
     test: welch
+    refine: 1                        # a failed point's 10 runs join the 12, the surrogates
+                                     #   are fitted again and a second point is verified

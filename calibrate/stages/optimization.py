@@ -53,10 +53,11 @@ def response_units(study) -> dict[str, str]:
     """Response -> unit, from the measurements' units and the lab test's ``response_units``
     (the minimax compromise compares minimised responses as they are when they share one)."""
     units = {}
-    if study.labtest is not None and study.labtest.name:
-        from calibrate.labtests import labtest_class
+    from calibrate.labtests import labtest_class
 
-        units.update(getattr(labtest_class(study.labtest.name), "response_units", None) or {})
+    for spec in study.labtests:
+        if spec.name:
+            units.update(getattr(labtest_class(spec.name), "response_units", None) or {})
     units.update({r: m.unit for r, m in study.measurements.items() if m.unit})
     return units
 
@@ -165,9 +166,7 @@ def describe(study, st) -> str:
 def run(ctx, op) -> None:
     """NSGA-II on the surrogate of ``surrogate.kind``; the reachability of the targets, and
     what ``on_unreachable`` says when they are out of reach."""
-    from calibrate import objectives as O
     from calibrate.optimize import optimize
-    from calibrate.stages.running import target
 
     study, out = ctx.study, ctx.out
     if not out.surrogates:
@@ -175,21 +174,8 @@ def run(ctx, op) -> None:
     kind = study.stages.surrogate.kind
     fs = out.rsm_factors
     resp = out.surrogate_responses
-    objs = []
-    for o in op.objectives:
-        if o.kind == "relative_error":
-            t = o.target if o.target is not None else target(study, o.response)
-            objs.append(O.target(o.response, t))
-        elif o.kind == "minimize":
-            objs.append(O.minimize(o.response))
-        else:
-            objs.append(O.maximize(o.response))
-    box = {f: (float(df_min), float(df_max)) for f, df_min, df_max in
-           zip(fs, out.tables["response_surface"][fs].min(), out.tables["response_surface"][fs].max())}
-    if op.bounds:
-        box.update({study.parameter(k).name: tuple(map(float, v)) for k, v in op.bounds.items()})
-    fixed = {f: lo for f, (lo, hi) in box.items() if lo == hi}
-    box = {f: b for f, b in box.items() if f not in fixed}
+    objs = objectives_of(study, op)
+    box, fixed = search_box(study, out, op)
     out.optimization = optimize(out.surrogates[kind], fs, resp, objs, box, fixed=fixed,
                                 population=op.population, generations=op.generations, seed=op.seed,
                                 compromise=op.compromise, weights=op.weights,
@@ -205,6 +191,36 @@ def run(ctx, op) -> None:
         reach = _extend(ctx, reach, objs, fs, resp, fixed, op, kind)
     if reach is not None and not reach.all and op.on_unreachable in ("stop", "extend"):
         ctx.stop_unreachable(reach, "surrogate", "optimization")
+
+
+def objectives_of(study, op) -> list:
+    """The stage's objectives as :mod:`calibrate.objectives` builds them (a relative error's
+    target: the one given, else the lab mean)."""
+    from calibrate import objectives as O
+    from calibrate.stages.running import target
+
+    objs = []
+    for o in op.objectives:
+        if o.kind == "relative_error":
+            t = o.target if o.target is not None else target(study, o.response)
+            objs.append(O.target(o.response, t))
+        elif o.kind == "minimize":
+            objs.append(O.minimize(o.response))
+        else:
+            objs.append(O.maximize(o.response))
+    return objs
+
+
+def search_box(study, out, op) -> tuple[dict, dict]:
+    """(box, fixed) of the search: the response-surface runs' ranges of its factors, or the
+    stage's ``bounds``; a bound of one value holds its factor there."""
+    fs = out.rsm_factors
+    df = out.tables["response_surface"]
+    box = {f: (float(lo), float(hi)) for f, lo, hi in zip(fs, df[fs].min(), df[fs].max())}
+    if op.bounds:
+        box.update({study.parameter(k).name: tuple(map(float, v)) for k, v in op.bounds.items()})
+    fixed = {f: lo for f, (lo, hi) in box.items() if lo == hi}
+    return {f: b for f, b in box.items() if f not in fixed}, fixed
 
 
 def _point_warnings(out, fs) -> list[str]:
@@ -338,9 +354,15 @@ def report_section(study, out, tmp):
     from calibrate.report import Figure, Section, Table
 
     r = out.optimization
+    rounds = out.verification_rounds
+    again = ([f"The search below is the last of {len(rounds)}: verification.refine chose again "
+              f"from the response-surface runs and the runs of the {len(rounds) - 1} point(s) "
+              "that did not verify (the verification section lists them)."]
+             if len(rounds) > 1 else [])
     sec = Section("Optimization (NSGA-II)", paragraphs=[
         f"Population {r.pop}, generations {r.gen}, seed {r.seed}, {r.n_eval} evaluations "
-        f"in {r.seconds:.1f} s; compromise {r.compromise_text()}; surrogate {study.stages.surrogate.kind}."] + list(r.warnings))
+        f"in {r.seconds:.1f} s; compromise {r.compromise_text()}; surrogate {study.stages.surrogate.kind}."]
+        + again + list(r.warnings))
     ch = r.chosen
     sec.tables.append(Table("Chosen compromise", pd.DataFrame([ch]).reset_index(drop=True)))
     sec.tables.append(Table("Pareto set (every 10th point)", r.pareto.iloc[::10].reset_index(drop=True)))

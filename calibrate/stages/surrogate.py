@@ -46,8 +46,6 @@ def describe(study, st) -> str:
 
 def run(ctx, st) -> None:
     """Fit the quadratic (with its ANOVA and quality warnings) and the GP."""
-    from calibrate.analysis import analyze_table
-    from calibrate.objectives import fit_surrogate
 
     study, out = ctx.study, ctx.out
     df = out.tables.get("response_surface")
@@ -55,10 +53,8 @@ def run(ctx, st) -> None:
         raise UserError("surrogate: needs the response-surface runs (stage response_surface)")
     fs = out.rsm_factors
     resp = list(st.responses) or list(study.responses)
-    model = "reduced" if st.model == "reduced" else "quadratic"
-    res, rsm = ctx.fit_or_say_failures("response_surface", lambda: analyze_table(
-        df, fs, resp, model=model, surrogate="gp", where="response surface: ",
-        seed=study.stage_seed("surrogate") % (2 ** 31)))
+    res, rsm = ctx.fit_or_say_failures("response_surface", lambda: fit_quadratic(
+        study, st, df, fs, resp, "response surface: "))
     out.analysis["response_surface"] = res
     out.surrogates["quadratic"] = rsm
     for r_ in resp:
@@ -70,6 +66,21 @@ def run(ctx, st) -> None:
                 f"{a['r2_pred']:.2f} < 0: it predicts a left-out run worse than the "
                 "mean of the others does (noise larger than the effects, or the "
                 "wrong model)")
-    out.surrogates["gp"] = fit_surrogate(df, fs, resp, surrogate="gp",
-                                         seed=study.stage_seed("surrogate") % (2 ** 31))
+    out.surrogates["gp"] = fit_gp(study, df, fs, resp)
     out.surrogate_responses = resp
+
+
+def fit_quadratic(study, st, df, fs, resp, where):
+    """(ANOVA per response, the fitted quadratic) of the table ``df``."""
+    from calibrate.analysis import analyze_table
+
+    model = "reduced" if st.model == "reduced" else "quadratic"
+    return analyze_table(df, fs, resp, model=model, surrogate="gp", where=where,
+                         seed=study.stage_seed("surrogate") % (2 ** 31))
+
+
+def fit_gp(study, df, fs, resp):
+    """The Gaussian process of the table ``df``, its seed from the study."""
+    from calibrate.objectives import fit_surrogate
+
+    return fit_surrogate(df, fs, resp, surrogate="gp", seed=study.stage_seed("surrogate") % (2 ** 31))

@@ -10,7 +10,7 @@ from calibrate.errors import UserError
 from calibrate.stages.reading import DataSource
 
 KEYS = {"skip": "", "replicates": "", "alpha": "", "test": "", "points": "", "params": "",
-        "responses": "", "data": "", "tolerance_pct": ""}
+        "responses": "", "data": "", "tolerance_pct": "", "refine": ""}
 RUNS_LAB_TESTS = True
 REPORT_TABLES = ("verification",)         # its runs, a report section each
 
@@ -39,6 +39,7 @@ class VerificationStage:
     responses: tuple[str, ...]
     data: DataSource | None = None
     tolerance_pct: float = 3.0
+    refine: int = 0
     name: str = "verification"
 
 
@@ -77,7 +78,18 @@ def parse(ctx, raw) -> VerificationStage | None:
     data = ctx.data_source(f"{path}.data", s.get("data"))
     tol = rd.number(f"{path}.tolerance_pct", s.get("tolerance_pct", 3.0), 0.0, 100.0,
                     True, True)
-    return VerificationStage(reps, alpha, test, points, params, resp, data, tol)
+    refine = rd.integer(f"{path}.refine", s.get("refine", 0), 0, 10)
+    if refine:
+        why = ("a given point (params)" if params is not None else
+               "a data file" if data is not None else
+               "more than one point" if points > 1 else
+               "the adaptive stage's compromise" if "adaptive" in ctx.read else
+               "no optimization stage" if "optimization" not in ctx.read else None)
+        if why is not None:
+            raise rd.error(f"{path}.refine", f"refine chooses the point again from the "
+                           f"response-surface runs and the verification runs; here it has {why}",
+                           "refine: 0, or one point from the optimization stage")
+    return VerificationStage(reps, alpha, test, points, params, resp, data, tol, refine)
 
 
 def design(study, st, given):
@@ -103,7 +115,11 @@ def describe(study, st) -> str:
     pt = "the given point" if st.params else (
         "the adaptive stage's compromise" if study.stages.adaptive is not None
         else f"{st.points} Pareto point(s)")
-    return f"{st.replicates} replicates at {pt}, {st.test} t-test at alpha {st.alpha:g}"
+    text = f"{st.replicates} replicates at {pt}, {st.test} t-test at alpha {st.alpha:g}"
+    if st.refine:
+        text += (f"; if it does not verify, up to {st.refine} more point(s) chosen again with "
+                 "the verification runs as data, each verified by new replicates")
+    return text
 
 
 def planned_runs(study, st) -> int | str:
@@ -142,7 +158,58 @@ def run(ctx, vs) -> None:
             predicted = _surrogate_prediction(study, out, pts[k], values)
         results.append(compare(values, lab, alpha=vs.alpha, test=vs.test, predicted=predicted,
                                tolerance_pct=vs.tolerance_pct))
+    if vs.refine and not results[0].passed:
+        results[0] = _refine(ctx, vs, lab, resp, df, pts[0], results[0])
     out.verification = results
+
+
+def _refine(ctx, vs, lab, resp, first_runs, first_point, first):
+    """``refine``: a failed verification's runs are data at its point.  They join the
+    response-surface runs, the surrogates are fitted again, NSGA-II chooses again, and new
+    replicates (new seeds) verify there; at most ``refine`` times, until one verifies.  Each
+    round's t-test is on its own runs only; the report and ``summary.json`` list every round
+    (a point that verifies after k failed ones was looked for k + 1 times)."""
+    import pandas as pd
+
+    from calibrate.optimize import optimize
+    from calibrate.stages.optimization import objectives_of, response_units, search_box
+    from calibrate.stages.surrogate import fit_gp, fit_quadratic
+    from calibrate.verify import compare
+
+    study, out = ctx.study, ctx.out
+    op, su = study.stages.optimization, study.stages.surrogate
+    fs, sresp = out.rsm_factors, out.surrogate_responses
+    rounds = [{"stage": "verification", "point": dict(first_point), "result": first,
+               "runs": first_runs}]
+    data = [out.tables["response_surface"], first_runs]
+    result, point = first, first_point
+    for k in range(1, vs.refine + 1):
+        table = pd.concat(data, ignore_index=True)
+        _, quad = ctx.fit_or_say_failures("response_surface", lambda: fit_quadratic(
+            study, su, table, fs, sresp, f"verification refine {k}: "))
+        out.surrogates = {"quadratic": quad, "gp": fit_gp(study, table, fs, sresp)}
+        box, fixed = search_box(study, out, op)
+        out.optimization = optimize(out.surrogates[su.kind], fs, sresp, objectives_of(study, op),
+                                    box, fixed=fixed, population=op.population,
+                                    generations=op.generations, seed=op.seed,
+                                    compromise=op.compromise, weights=op.weights,
+                                    units=response_units(study))
+        point = {f: float(out.optimization.chosen[f]) for f in fs}
+        stage = f"verification_refine_{k}"
+        ctx.prog.message(f"verification: refine {k} of {vs.refine}: the {len(table)} runs so far "
+                         f"choose {', '.join(f'{f} = {v:.4g}' for f, v in point.items())}; {vs.replicates} new replicates there")
+        runs = ctx.run_points(stage, [point] * vs.replicates)
+        values = {r: runs[r].to_numpy(dtype=float) for r in resp if r in lab}
+        result = compare(values, lab, alpha=vs.alpha, test=vs.test,
+                         predicted=_surrogate_prediction(study, out, point, values),
+                         tolerance_pct=vs.tolerance_pct)
+        rounds.append({"stage": stage, "point": point, "result": result, "runs": runs})
+        data.append(runs)
+        if result.passed:
+            break
+    out.verification_rounds = rounds
+    out.verified_points = [point] + list(out.verified_points[1:])
+    return result
 
 
 def _surrogate_prediction(study, out, point, values) -> dict:
@@ -168,6 +235,20 @@ def report(study, out, sec, df, tmp) -> None:
         return
     from calibrate.report import Table
 
+    rounds = out.verification_rounds
+    if rounds:
+        last = "verified" if rounds[-1]["result"].passed else "did not verify either"
+        sec.paragraphs.append(
+            f"Refine: the first point did not verify; its runs joined the response-surface runs, "
+            f"the surrogates were fitted again and NSGA-II chose again, {len(rounds) - 1} time(s); "
+            f"the last point {last}.  Each t-test is on its own point's new replicates; "
+            f"{len(rounds)} points were verified in turn.")
+        for i, r in enumerate(rounds[:-1], start=1):
+            v = r["result"]
+            sec.tables.append(Table(
+                f"Verification, point {i} of {len(rounds)} (did not verify), at "
+                + ", ".join(f"{a} = {b:.4g}" for a, b in r["point"].items()),
+                v.table.reset_index() if v.table.index.name else v.table))
     for k, v in enumerate(out.verification):
         pt = out.verified_points[k] if k < len(out.verified_points) else {}
         sec.tables.append(Table(f"Verification at {', '.join(f'{a} = {b:.4g}' for a, b in pt.items()) or 'the given point'}",

@@ -93,8 +93,9 @@ SETTINGS: dict[str, Setting] = {
     **contact_settings(STUDY_A),
 }
 
-# the quickstart's fidelity: fewer spheres per seed, half the mass, a ten times softer seed
-# (time step x 3.2): seconds a run where full scale takes minutes (docs/performance.md)
+# the reduced preset: fewer spheres per seed, half the mass, a ten times softer seed (time
+# step x 3.2): seconds a run where full scale takes minutes (docs/performance.md); the
+# quickstart takes it with the 5-sphere seed, 2 deg below the full device (quickstart-device.md)
 PRESETS: dict[str, dict] = {
     "full": {},
     "reduced": {"n_spheres": 3, "mass_scale": 0.5, "shear_modulus_scale": 0.1,

@@ -198,7 +198,7 @@ SETTINGS["time_step_fraction"] = SETTINGS["time_step_fraction"].but(
 
 PRESETS: dict[str, dict] = {
     "full": {},
-    # the quickstart's device (studies/quickstart.yaml): 2-sphere seeds, a box 100 x 20 mm
+    # the reduced seed box (studies/coated_cottonseed_repose_reduced.yaml): 2-sphere seeds, a box 100 x 20 mm
     # filled to 80 mm (about 930 seeds), a 50 mm disk with a 5 mm rim (the few seeds that run
     # out pile up above it), seeds 50 times softer, 30 % of the Rayleigh time, the flow cut at
     # 1.5 s: seconds a run on one core, where full scale takes minutes on two

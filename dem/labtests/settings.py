@@ -183,7 +183,7 @@ def _frac(default, meaning, **kw):
 
 
 # The Verlet skin of the lab tests' neighbour lists (the engine's own default is 0.5 x the
-# smallest radius): 1.0 about halves the list rebuilds of the quickstart's seed box, with the
+# smallest radius): 1.0 about halves the list rebuilds of the reduced seed box, with the
 # same responses (docs/labtests.md, "Fidelity knobs"; bench_labtests.py --skin).
 SKIN_FACTOR = Setting(1.0, "-", "fidelity: Verlet skin of the neighbour lists as a multiple of "
                       "the smallest element radius (wider: fewer list rebuilds while seeds fall "

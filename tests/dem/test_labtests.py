@@ -190,7 +190,7 @@ def test_settings_documented():
 
 
 def test_small_seed_box_preset_is_the_reduced_seeds_in_a_full_width_box():
-    """The trend device (benchmarks/labtest_trends.py): the quickstart's seeds in a box of
+    """The trend device (benchmarks/labtest_trends.py): the reduced seed box's seeds in a box of
     the full 50 mm width, 75 mm long, filled to 60 mm (the outlet's height): about 1,300
     seeds; the reduced box is 20 mm wide and holds about 930."""
     small, reduced = SeedBox(fidelity="small"), SeedBox(fidelity="reduced")
@@ -203,7 +203,7 @@ def test_small_seed_box_preset_is_the_reduced_seeds_in_a_full_width_box():
 
 def test_full_device_preset_is_study_b_with_the_reduced_seeds():
     """The seed box's trend device (benchmarks/labtest_trends.py): Study B's box, disk and
-    5,272 seeds, with the quickstart's seed model and stiffness (2 spheres, G x 0.02, 30 % of
+    5,272 seeds, with the reduced seed box's seed model and stiffness (2 spheres, G x 0.02, 30 % of
     the Rayleigh time)."""
     dev, full, reduced = (SeedBox(fidelity=f) for f in ("full_device", "full", "reduced"))
     for key in ("box_length", "box_width", "outlet_height", "disk_diameter", "rim_height",

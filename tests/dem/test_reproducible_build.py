@@ -1,7 +1,7 @@
 """Same seed, same bits, whether the kernels were compiled in the process or loaded from the
 cache.
 
-One lab-test run (the quickstart's reduced seed box, cut short: clumps, walls, type-A rolling
+One lab-test run (the reduced seed box, cut short: clumps, walls, type-A rolling
 friction, the sink) in a subprocess with an empty Numba cache, which compiles every kernel,
 then the same run in a subprocess that loads that cache: every response and every final
 position must be equal to the bit.  They were not while the kernels were compiled with
