@@ -145,6 +145,8 @@ def run(ctx, rs) -> None:
     if rs.factors == "significant" and study.stages.screening is None:
         raise UserError("response_surface: factors 'significant' need the screening stage")
     fs = list(out.significant) if rs.factors == "significant" else [study.parameter(f).name for f in rs.factors]
+    if rs.factors == "significant" and rs.data is None:
+        fs = _enough_factors(ctx, rs, fs)
     design_table = None
     if rs.data is None:
         kw = {"factors": fs}
@@ -162,6 +164,31 @@ def run(ctx, rs) -> None:
             raise UserError("response_surface: " + "; ".join(bad))
     ctx.stage_runs("response_surface", design_table)
     out.rsm_factors = fs
+
+
+def _enough_factors(ctx, rs, fs):
+    """The significant factors, and as many of the next largest screening effects as the
+    design needs (a central composite 2 factors, a Box-Behnken 3): a surface over one factor
+    is no design of this stage, and the next effect is the next best guess of what matters."""
+    need = 3 if rs.design == "bbd" else 2
+    screening = ctx.out.analysis.get("screening") or {}
+    if len(fs) >= need or not screening:
+        return fs
+    effects = {}
+    for res in screening.values():
+        for f, e in (res.get("effects") or {}).items():
+            effects[f] = max(effects.get(f, 0.0), abs(float(e["effect"])))
+    more = [f for f in sorted(effects, key=lambda f: -effects[f]) if f not in fs][: need - len(fs)]
+    if not more:
+        return fs
+    ctx.out.notes.append(
+        f"response surface: {len(fs)} significant factor(s) ({', '.join(fs) or 'none'}); the "
+        f"{'ccd' if need == 2 else 'bbd'} needs {need}, so the next largest screening "
+        f"effect(s) join: {', '.join(more)}")
+    ctx.prog.message(f"response_surface: {', '.join(fs)} significant; {', '.join(more)} (the next "
+                     "largest screening effect) joins the design")
+    names = [p.name for p in ctx.study.parameters]
+    return sorted(fs + more, key=names.index)
 
 
 def table_title(table, out) -> str:

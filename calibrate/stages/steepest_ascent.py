@@ -173,10 +173,29 @@ def run(ctx, sa) -> None:
             design_table = stage_design(study, "steepest_ascent", factors=fs,
                                         coefficients=coef, ascent=up)
         bad = design_problems(study, design_table)
+        if bad and not isinstance(sa.direction, dict):
+            design_table, bad = _cut_at_physical_range(ctx, design_table)
         if bad:
             raise UserError("steepest_ascent: the path leaves the physical range: " + "; ".join(bad))
     df = ctx.stage_runs("steepest_ascent", design_table)
     out.rsm_ranges = ranges_from_path(study, df, sa)
+
+
+def _cut_at_physical_range(ctx, design_table):
+    """A path from the screening model ends at its last step inside every parameter's
+    physical range (a friction below 0 is no step toward anything): the steps before it
+    are run, as DOE practice stops a path at the edge of the feasible region.  Returns the
+    path and what is still wrong (a path of fewer than two steps cannot bracket a target)."""
+    from calibrate.study import design_problems
+
+    n = len(design_table)
+    cut = next(i for i in range(n) if design_problems(ctx.study, design_table.iloc[[i]]))
+    why = design_problems(ctx.study, design_table.iloc[[cut]])[0].replace("design row 1", f"step {cut + 1}")
+    if cut < 2:
+        return design_table, design_problems(ctx.study, design_table)
+    ctx.out.notes.append(f"steepest ascent: the path stops after {cut} of {n} steps: {why}")
+    ctx.prog.message(f"steepest_ascent: the path stops after {cut} of {n} steps ({why})")
+    return design_table.iloc[:cut].reset_index(drop=True), []
 
 
 def ranges_from_path(study, df, sa):
