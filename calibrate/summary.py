@@ -184,6 +184,13 @@ def calibrated_yaml(study, out) -> str:
         if c["maps_to"]:
             fixed[c["maps_to"]] = _yaml_value(c["value"], c["unit"])
             notes.append(f"#   {c['maps_to']}: parameter {name} ({c['symbol']})")
+    if chosen:
+        # a parameter that no stage varied ran at its hold value in every run, the verified
+        # ones included: the block must carry it, or a study pasting it takes the test's default
+        for p in study.parameters:
+            if p.maps_to and p.name not in chosen:
+                fixed[p.maps_to] = _yaml_value(p.hold, p.unit)
+                notes.append(f"#   {p.maps_to}: parameter {p.name} ({p.symbol}), held at {p.hold:g} in every run")
     for lab, f in study.fixed.items():
         typed = f.typed
         v = _clean(float(typed)) if _is_number(typed) else typed

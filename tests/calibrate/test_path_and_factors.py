@@ -6,7 +6,6 @@ import json
 from pathlib import Path
 from types import SimpleNamespace
 
-import pytest
 import yaml
 
 from calibrate.analysis import analyze_table
@@ -14,30 +13,19 @@ from calibrate.cli import main
 from calibrate.design import plackett_burman
 from calibrate.stages.response_surface import _enough_factors
 from calibrate.study import load_study
-
-ROOT = Path(__file__).resolve().parents[2]
-EXAMPLE = ROOT / "studies" / "drop_restitution.yaml"
+from tests.calibrate.test_pipeline import full_study
 
 
 def every_stage(tmp_path, steps, key_step) -> Path:
-    doc = yaml.safe_load(EXAMPLE.read_text())
-    doc["output"] = str(tmp_path / "out")
-    doc["runner"] = {"workers": 1}
-    doc["parameters"].append({"name": "mur_sw", "symbol": "C", "maps_to": "rolling_friction_seed_wall",
-                              "unit": "-", "low": 0.1, "high": 0.3})
-    doc.pop("fixed", None)
-    doc["stages"] = {
-        "screening": {"runs": 12, "factors": ["e_sw", "mu_sw", "mur_sw"], "alpha": 0.05},
-        "steepest_ascent": {"factors": "significant", "direction": "screening", "steps": steps,
-                            "key_step": key_step, "response": "restitution", "sense": "toward_target"},
-        "response_surface": {"design": "ccd", "factors": "significant", "alpha": "face",
-                             "center": 2, "ranges": "steepest_ascent"},
-        "surrogate": {"kind": "quadratic", "model": "full"},
-        "optimization": {"objectives": [{"response": "restitution", "kind": "relative_error"}],
-                         "population": 20, "generations": 20, "seed": 3, "compromise": "minimax"},
-        "verification": {"replicates": 2, "alpha": 0.05, "test": "welch"},
-    }
-    path = tmp_path / "s.yaml"
+    """test_pipeline's drop study with every stage, its path ``steps`` long, ``key_step``
+    coded units a step, a face-centred composite and short optimisation and verification."""
+    path = full_study(tmp_path / "s.yaml", tmp_path / "out", runner={"workers": 1})
+    doc = yaml.safe_load(path.read_text())
+    st = doc["stages"]
+    st["steepest_ascent"].update(steps=steps, key_step=key_step)
+    st["response_surface"].update(alpha="face", center=2)
+    st["optimization"].update(population=20, generations=20)
+    st["verification"]["replicates"] = 2
     path.write_text(yaml.safe_dump(doc, sort_keys=False))
     return path
 

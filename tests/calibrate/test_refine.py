@@ -85,8 +85,16 @@ def test_each_failed_point_gives_its_runs_to_the_next_choice(tmp_path, warm):
 
 
 def test_a_point_that_verifies_is_not_refined(tmp_path, warm):
-    path = drop_study(tmp_path, {"replicates": 3, "refine": 2})
+    # a third parameter that no stage varies: it ran at its hold value in every run
+    doc = yaml.safe_load(EXAMPLE.read_text())
+    params = doc["parameters"] + [{"name": "mur_sw", "maps_to": "rolling_friction_seed_wall",
+                                   "unit": "-", "low": 0.1, "high": 0.3, "hold": 0.25}]
+    path = drop_study(tmp_path, {"replicates": 3, "refine": 2}, parameters=params, fixed={})
     assert main(["run", str(path), "--progress", "quiet"]) == 0
     summ = json.loads((tmp_path / "out" / "summary.json").read_text())
     assert summ["verified"] is True and "verification_rounds" not in summ
     assert "verification_refine_1" not in summ["runs"]
+    # calibrated.yaml carries it, or a study pasting the block would run the test's default
+    cal = yaml.safe_load((tmp_path / "out" / "calibrated.yaml").read_text())["fixed"]
+    assert cal["rolling_friction_seed_wall"] == 0.25
+    assert cal["restitution_seed_wall"] == pytest.approx(summ["chosen"]["e_sw"]["value"], rel=1e-5)
