@@ -183,6 +183,64 @@ def _refine(fun, U0: np.ndarray, k: int = 4) -> np.ndarray:
     return np.array(best)
 
 
+def _draws(seed, n_resp: int):
+    """The seed of the space-filling start and of the Sobol candidates, and the fixed normal
+    draws of the expected improvement, all from the sequence's seed."""
+    rng_design = int(np.random.SeedSequence([int(seed), 1]).generate_state(1)[0])
+    return rng_design, np.random.default_rng([int(seed), 2]).standard_normal((N_MC, n_resp))
+
+
+def _candidates(d: int, rng_design: int) -> np.ndarray:
+    from scipy.stats import qmc
+
+    return qmc.Sobol(d=d, scramble=True, seed=rng_design).random(N_CANDIDATES)
+
+
+def _compromise(H_all, names, lo, hi, resp, t, z, seed, cand_sobol):
+    """The models fitted to the runs of ``H_all`` that are data, and their compromise: the
+    minimum of the worst predicted relative error over the candidates, L-BFGS-B refinements
+    of the best of them and the points run, away from the runs that failed.  Returns (U,
+    U_failed, gps, models, candidates, u_best) in the unit cube of the bounds."""
+    good = (H_all["status"] == "ok").to_numpy()
+    H = H_all[good]
+    U = (H[names].to_numpy(float) - lo) / (hi - lo)
+    U_failed = (H_all[names].to_numpy(float)[~good] - lo) / (hi - lo)
+    gps = [_fit(U, H[r].to_numpy(float), int(seed)) for r in resp]
+    models = _Models(gps, t, z)
+    start = np.vstack([cand_sobol[_runs_here(cand_sobol, U, U_failed)], U])
+    Uc = np.vstack([_refine(models.f, start), U])
+    fc = np.where(_runs_here(Uc, U, U_failed), models.f(Uc), np.inf)
+    return U, U_failed, gps, models, Uc, Uc[int(np.argmin(fc))]
+
+
+def choose_again(result: AdaptiveResult, runs: pd.DataFrame, seed) -> AdaptiveResult:
+    """The compromise chosen again with more runs as data: the sequence's runs
+    (``result.history``) and ``runs`` (the factors and every target response, e.g. the
+    replicates of a verification that failed at ``result.chosen``), the Gaussian processes
+    fitted anew (hyperparameters too), the compromise found as the sequence finds it, with
+    the same candidates and draws (``seed``: the sequence's).  Returns a copy of ``result``
+    with ``chosen``, ``predicted`` and ``models`` of the new fit; the history and rounds are
+    the sequence's."""
+    import dataclasses
+
+    names, resp = list(result.bounds), list(result.targets)
+    missing = [c for c in names + resp if c not in runs.columns]
+    if missing:
+        raise UserError(f"adaptive: the runs to add have no column {missing[0]!r}")
+    lo, hi = _box(result.bounds)
+    t = np.array([result.targets[r][0] for r in resp])
+    rng_design, z = _draws(seed, len(resp))
+    extra = runs[names + resp].astype(float).assign(status="ok")
+    H_all = pd.concat([result.history[names + resp + ["status"]], extra], ignore_index=True)
+    _, _, gps, models, _, u_best = _compromise(H_all, names, lo, hi, resp, t, z, int(seed),
+                                               _candidates(len(names), rng_design))
+    mu, sd = models.mean_sd(u_best[None, :])
+    return dataclasses.replace(
+        result, chosen={f: float(v) for f, v in zip(names, lo + u_best * (hi - lo))},
+        predicted={r: (float(mu[0, j]), float(sd[0, j])) for j, r in enumerate(resp)},
+        models=dict(zip(resp, gps)))
+
+
 def calibrate_adaptive(simulate, bounds: dict[str, tuple[float, float]], targets: dict,
                        max_runs: int = 12, batch: int = 2, seed: int = 0,
                        initial: int | None = None, tolerance_pct: float = 3.0,
@@ -231,8 +289,7 @@ def calibrate_adaptive(simulate, bounds: dict[str, tuple[float, float]], targets
     tol = tolerance_pct / 100.0
     ss = np.random.SeedSequence(int(seed))
     run_seeds = [int(c.generate_state(1)[0]) for c in ss.spawn(int(max_runs))]
-    rng_design = int(np.random.SeedSequence([int(seed), 1]).generate_state(1)[0])
-    z = np.random.default_rng([int(seed), 2]).standard_normal((N_MC, len(resp)))
+    rng_design, z = _draws(seed, len(resp))
 
     # runs made before (a resumed sequence): the sequence is replayed, and each run it asks
     # for again is taken from here instead of being made
@@ -283,7 +340,7 @@ def calibrate_adaptive(simulate, bounds: dict[str, tuple[float, float]], targets
     log = []
     stopped = "max_runs"
     rnd = 0
-    cand_sobol = qmc.Sobol(d=d, scramble=True, seed=rng_design).random(N_CANDIDATES)
+    cand_sobol = _candidates(d, rng_design)
     while True:
         H_all = pd.DataFrame(rows)
         good = (H_all["status"] == "ok").to_numpy()
@@ -293,14 +350,8 @@ def calibrate_adaptive(simulate, bounds: dict[str, tuple[float, float]], targets
                             f"the models need at least factors + 1 = {d + 1} runs that are data. "
                             "Fix the cause of the failures or narrow the bounds")
         H = H_all[good]
-        U = (H[names].to_numpy(float) - lo) / (hi - lo)
-        U_failed = (H_all[names].to_numpy(float)[~good] - lo) / (hi - lo)
-        gps = [_fit(U, H[r].to_numpy(float), int(seed)) for r in resp]
-        models = _Models(gps, t, z)
-        start = np.vstack([cand_sobol[_runs_here(cand_sobol, U, U_failed)], U])
-        Uc = np.vstack([_refine(models.f, start), U])
-        fc = np.where(_runs_here(Uc, U, U_failed), models.f(Uc), np.inf)
-        u_best = Uc[int(np.argmin(fc))]
+        U, U_failed, gps, models, Uc, u_best = _compromise(H_all, names, lo, hi, resp, t, z,
+                                                           int(seed), cand_sobol)
         mu, sd = models.mean_sd(u_best[None, :])
         err = np.abs(mu[0] - t) / np.abs(t)
         half = 1.96 * sd[0] / np.abs(t)

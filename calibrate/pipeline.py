@@ -34,7 +34,9 @@ from calibrate.stages.running import StageContext
 
 @dataclass
 class StudyOutcome:
-    """What a study produced; ``timings`` stage -> wall seconds."""
+    """What a study produced; ``timings`` stage -> wall seconds of this invocation;
+    ``timings_all`` stage -> (wall seconds, invocations) over every invocation of a resumed
+    study (the store's ledger)."""
 
     study: object
     tables: dict = field(default_factory=dict)          # stage -> DataFrame of ok runs
@@ -47,6 +49,7 @@ class StudyOutcome:
     verification: object = None
     verified_points: list = field(default_factory=list)
     timings: dict = field(default_factory=dict)
+    timings_all: dict = field(default_factory=dict)
     report: tuple = ()
     notes: list = field(default_factory=list)
     reachability: dict = field(default_factory=dict)    # stage -> Reachability
@@ -58,8 +61,13 @@ class StudyOutcome:
 
 
 class _Clock:
-    def __init__(self, outcome):
+    """Times each stage; with a store, adds the stage's seconds to the store's ledger as well
+    (a stage stopped by an exception or Ctrl-C too: the time was spent; a killed process's is
+    lost)."""
+
+    def __init__(self, outcome, store=None):
         self.outcome = outcome
+        self.store = store
 
     def __call__(self, stage):
         clock = self
@@ -69,7 +77,14 @@ class _Clock:
                 self.t0 = time.perf_counter()
 
             def __exit__(self, *exc):
-                clock.outcome.timings[stage] = clock.outcome.timings.get(stage, 0.0) + time.perf_counter() - self.t0
+                dt = time.perf_counter() - self.t0
+                out = clock.outcome
+                out.timings[stage] = out.timings.get(stage, 0.0) + dt
+                if clock.store is not None:
+                    clock.store.add_stage_seconds(stage, dt)
+                    total = clock.store.stage_seconds(stage)
+                    if total is not None:
+                        out.timings_all[stage] = total
         return _Ctx()
 
 
@@ -86,16 +101,17 @@ def run_study(study, *, workers=None, scheduler=None, client=None, progress: str
 
     stream = stream if stream is not None else sys.stderr
     out = StudyOutcome(study=study)
-    clock = _Clock(out)
     study.output.mkdir(parents=True, exist_ok=True)
     mark_report_stale(study.output)
     prog = Progress(progress, None if progress == "json" else stream)
     store = ResultStore(study.output)
+    clock = _Clock(out, store)
     try:
         if fresh:
             for st in store.stages():
                 store.discard_stage(st)
             store.prune_discarded(keep_last=1)
+            store.clear_seconds()
         ref = study.labtest_ref() if study.runs_dem else None
         if client is not None:
             runner = Runner(client=client, retries=study.runner.retries,
@@ -114,6 +130,7 @@ def run_study(study, *, workers=None, scheduler=None, client=None, progress: str
             finally:
                 q.__exit__(None, None, None)
     finally:
+        clock.store = None
         store.close()
     with clock("report"):
         q = _quiet_fits()
@@ -121,6 +138,9 @@ def run_study(study, *, workers=None, scheduler=None, client=None, progress: str
             out.report = write_study_report(study, out)
         finally:
             q.__exit__(None, None, None)
+    with ResultStore(study.output) as store:     # the report's seconds join the ledger
+        store.add_stage_seconds("report", out.timings["report"])
+        out.timings_all["report"] = store.stage_seconds("report")
     from calibrate.summary import write_summary
     build = out.builds[0] if len(out.builds) == 1 else (out.builds or None)
     out.summary = write_summary(study, out, build)
@@ -255,7 +275,7 @@ def write_study_report(study, out: StudyOutcome):
                 sec = module.report_section(study, out, tmp)
                 if sec is not None:
                     sections.append(sec)
-    t = pd.DataFrame([{"stage": k, "wall s": round(v, 2)} for k, v in out.timings.items()])
+    t = pd.DataFrame(timing_rows(out))
     sections.append(Section("Time per stage", tables=[Table("Wall time", t)]))
     save_sections(study.output, f"Calibration report: {study.name}", sections)
     return build_report(study.output)
@@ -332,7 +352,37 @@ def _verdict_section(study, out) -> Section:
     return sec
 
 
+def _resumed(out: StudyOutcome) -> bool:
+    return any(n > 1 for _, n in out.timings_all.values())
+
+
+def timing_rows(out: StudyOutcome) -> list[dict]:
+    """One row per stage: this invocation's wall seconds and, for a study resumed over several
+    invocations, every invocation's (the store's ledgers), with a total row."""
+    resumed = _resumed(out)
+    rows = []
+    for k, v in out.timings.items():
+        row = {"stage": k, "wall s": round(v, 2)}
+        if resumed:
+            s, n = out.timings_all.get(k, (v, 1))
+            row["wall s, all invocations"] = round(s, 2)
+            row["invocations"] = n
+        rows.append(row)
+    total = {"stage": "total", "wall s": round(sum(out.timings.values()), 2)}
+    if resumed:
+        total["wall s, all invocations"] = round(sum(r["wall s, all invocations"] for r in rows), 2)
+        total["invocations"] = max(r["invocations"] for r in rows)
+    return rows + [total]
+
+
 def format_timings(out: StudyOutcome) -> str:
-    total = sum(out.timings.values())
-    lines = [f"  {k:18s} {v:8.1f} s" for k, v in out.timings.items()]
-    return "time per stage:\n" + "\n".join(lines) + f"\n  {'total':18s} {total:8.1f} s"
+    resumed = _resumed(out)
+    head = "time per stage" + (" (this invocation; all invocations of the resumed study):"
+                               if resumed else ":")
+    lines = []
+    for r in timing_rows(out):
+        line = f"  {r['stage']:18s} {r['wall s']:8.1f} s"
+        if resumed:
+            line += f"   {r['wall s, all invocations']:8.1f} s in {r['invocations']}"
+        lines.append(line)
+    return head + "\n" + "\n".join(lines)

@@ -402,6 +402,41 @@ class ResultStore:
         _atomic_write_text(folder / "plan.json", json.dumps(plan, indent=None, sort_keys=True))
         return {k: p for k, p in stored.items() if k in planned}
 
+    def _seconds_ledger(self) -> dict:
+        path = self.root / "seconds.json"
+        if not path.is_file():
+            return {}
+        try:
+            doc = json.loads(path.read_text())
+            return {str(k): (float(v[0]), int(v[1])) for k, v in doc.items()}
+        except (OSError, ValueError, KeyError, TypeError, IndexError, AttributeError) as exc:
+            raise UserError(f"file {path}: unreadable ledger of the stages' wall seconds ({exc}); "
+                            "delete it to start the count again") from None
+
+    def _write_seconds_ledger(self, doc: dict) -> None:
+        _atomic_write_text(self.root / "seconds.json",
+                           json.dumps({k: [s, n] for k, (s, n) in doc.items()}, indent=1))
+
+    def add_stage_seconds(self, stage: str, seconds: float) -> None:
+        """Add one invocation's wall seconds of ``stage`` to the store's ledger
+        (``seconds.json``), so that a study resumed over several invocations can say what all
+        of them took.  Discarding a stage's runs drops its entry; ``--fresh`` the ledger."""
+        self._require_writer()
+        doc = self._seconds_ledger()
+        total, count = doc.get(stage, (0.0, 0))
+        doc[stage] = (total + float(seconds), count + 1)
+        self._write_seconds_ledger(doc)
+
+    def stage_seconds(self, stage: str) -> tuple[float, int] | None:
+        """(wall seconds, invocations) of ``stage`` over every invocation that ran it since its
+        runs were last discarded; None if none recorded any."""
+        return self._seconds_ledger().get(stage)
+
+    def clear_seconds(self) -> None:
+        """Start the ledger of wall seconds again (a study run afresh)."""
+        self._require_writer()
+        (self.root / "seconds.json").unlink(missing_ok=True)
+
     def discard_stage(self, stage: str) -> Path | None:
         """Move a stage's runs aside (to runs/.discarded/<stage>-<time>); returns where."""
         self._require_writer()
@@ -412,6 +447,9 @@ class ResultStore:
         dest.parent.mkdir(parents=True, exist_ok=True)
         os.replace(folder, dest)
         _fsync_dir(folder.parent)
+        doc = self._seconds_ledger()
+        if doc.pop(stage, None) is not None:
+            self._write_seconds_ledger(doc)
         return dest
 
     def prune_discarded(self, keep_last: int = 1) -> list[Path]:

@@ -6,8 +6,9 @@ verified response (:meth:`calibrate.verify.VerificationResult.rows`: ``response`
 ``dem_mean``, ``dem_sd``, ``n``, ``lab_mean``, ``lab_sd``, ``lab_n``, ``p``,
 ``relative_error_pct``, ``pass`` and the equivalence test beside them), the pass rule, the
 reachability of the targets (``reachable``: response -> bool and ``all``), the DEM runs and
-seconds per stage, the warnings, why the study stopped early (``stopped``), and what the runs'
-numbers depend on (``build``).
+seconds per stage (``seconds`` this invocation's; ``seconds_all_invocations`` and
+``invocations`` over every invocation of a resumed study, from the store), the warnings,
+why the study stopped early (``stopped``), and what the runs' numbers depend on (``build``).
 
 ``calibrated.yaml``: the calibrated parameters as a ``fixed:`` block (lab-test parameter
 names, values in the units typed) that another study can paste, with the study's own fixed
@@ -155,6 +156,11 @@ def summary_document(study, out, build: dict | None = None) -> dict:
     doc["runs"] = {st: int(len(df)) for st, df in out.tables.items()}
     doc["failed_runs"] = {st: len(f) for st, f in out.failures.items()}
     doc["seconds"] = {st: round(float(s), 3) for st, s in out.timings.items()}
+    # a study resumed over several invocations: what every invocation took, stage by stage
+    # (the store's ledger; "seconds" is this invocation's)
+    doc["seconds_all_invocations"] = {
+        st: round(float(out.timings_all.get(st, (s, 1))[0]), 3) for st, s in out.timings.items()}
+    doc["invocations"] = max([n for _, n in out.timings_all.values()] or [1])
     doc["warnings"] = list(out.warnings) + [f"{st}: {w}" for st, r in out.reachability.items()
                                             for w in r.warnings]
     doc["stopped"] = out.stopped

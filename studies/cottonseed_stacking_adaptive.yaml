@@ -48,6 +48,9 @@ stages:
   # need more runs near the optimum (docs/validation/cottonseed_stacking/)
   adaptive: {initial: 8, batch: 2, max_runs: 24}
   verification:
-    replicates: 5
+    # as the stacking study's: 8 replicates, and a point that does not verify gives its runs
+    # to the Gaussian processes, which choose once more (one run scatters by about 1 deg)
+    replicates: 8
+    refine: 1
     alpha: 0.05
     test: welch

@@ -72,5 +72,7 @@ stages:
   adaptive: {initial: 6, batch: 2, max_runs: 12}
   verification:
     replicates: 10                   # as the quickstart's
+    refine: 1                        # a failed point's 10 runs join the adaptive runs, the
+                                     #   Gaussian processes choose again, 10 new runs there
     alpha: 0.05
     test: welch

@@ -83,12 +83,12 @@ def parse(ctx, raw) -> VerificationStage | None:
         why = ("a given point (params)" if params is not None else
                "a data file" if data is not None else
                "more than one point" if points > 1 else
-               "the adaptive stage's compromise" if "adaptive" in ctx.read else
-               "no optimization stage" if "optimization" not in ctx.read else None)
+               "no optimization or adaptive stage"
+               if "optimization" not in ctx.read and "adaptive" not in ctx.read else None)
         if why is not None:
             raise rd.error(f"{path}.refine", f"refine chooses the point again from the "
-                           f"response-surface runs and the verification runs; here it has {why}",
-                           "refine: 0, or one point from the optimization stage")
+                           f"design's runs and the verification runs; here it has {why}",
+                           "refine: 0, or one point from the optimization or adaptive stage")
     return VerificationStage(reps, alpha, test, points, params, resp, data, tol, refine)
 
 
@@ -119,6 +119,8 @@ def describe(study, st) -> str:
     if st.refine:
         text += (f"; if it does not verify, up to {st.refine} more point(s) chosen again with "
                  "the verification runs as data, each verified by new replicates")
+        if study.stages.adaptive is not None:
+            text += " (the adaptive stage's Gaussian processes fitted again to its runs and them)"
     return text
 
 
@@ -166,42 +168,38 @@ def run(ctx, vs) -> None:
 def _refine(ctx, vs, lab, resp, first_runs, first_point, first):
     """``refine``: a failed verification's runs are data at its point.  They join the
     response-surface runs, the surrogates are fitted again, NSGA-II chooses again, and new
-    replicates (new seeds) verify there; at most ``refine`` times, until one verifies.  Each
-    round's t-test is on its own runs only; the report and ``summary.json`` list every round
-    (a point that verifies after k failed ones was looked for k + 1 times)."""
+    replicates (new seeds) verify there; at most ``refine`` times, until one verifies.  After
+    the adaptive stage they join its runs instead, and its Gaussian processes, fitted again,
+    choose their compromise again (:func:`calibrate.adaptive.choose_again`).  Each round's
+    t-test is on its own runs only; the report and ``summary.json`` list every round (a point
+    that verifies after k failed ones was looked for k + 1 times)."""
     import pandas as pd
 
-    from calibrate.optimize import optimize
-    from calibrate.stages.optimization import objectives_of, response_units, search_box
-    from calibrate.stages.surrogate import fit_gp, fit_quadratic
     from calibrate.verify import compare
 
     study, out = ctx.study, ctx.out
-    op, su = study.stages.optimization, study.stages.surrogate
-    fs, sresp = out.rsm_factors, out.surrogate_responses
     rounds = [{"stage": "verification", "point": dict(first_point), "result": first,
                "runs": first_runs}]
-    data = [out.tables["response_surface"], first_runs]
+    adaptive = out.adaptive is not None
+    data = [first_runs] if adaptive else [out.tables["response_surface"], first_runs]
     result, point = first, first_point
     for k in range(1, vs.refine + 1):
         table = pd.concat(data, ignore_index=True)
-        _, quad = ctx.fit_or_say_failures("response_surface", lambda: fit_quadratic(
-            study, su, table, fs, sresp, f"verification refine {k}: "))
-        out.surrogates = {"quadratic": quad, "gp": fit_gp(study, table, fs, sresp)}
-        box, fixed = search_box(study, out, op)
-        out.optimization = optimize(out.surrogates[su.kind], fs, sresp, objectives_of(study, op),
-                                    box, fixed=fixed, population=op.population,
-                                    generations=op.generations, seed=op.seed,
-                                    compromise=op.compromise, weights=op.weights,
-                                    units=response_units(study))
-        point = {f: float(out.optimization.chosen[f]) for f in fs}
+        if adaptive:
+            point, predicted = _choose_again_adaptive(ctx, table)
+            n_data = int((out.adaptive.history["status"] == "ok").sum()) + len(table)
+        else:
+            point = _choose_again_nsga(ctx, table, k)
+            n_data = len(table)
         stage = f"verification_refine_{k}"
-        ctx.prog.message(f"verification: refine {k} of {vs.refine}: the {len(table)} runs so far "
+        ctx.prog.message(f"verification: refine {k} of {vs.refine}: the {n_data} runs so far "
                          f"choose {', '.join(f'{f} = {v:.4g}' for f, v in point.items())}; {vs.replicates} new replicates there")
         runs = ctx.run_points(stage, [point] * vs.replicates)
         values = {r: runs[r].to_numpy(dtype=float) for r in resp if r in lab}
+        if not adaptive:
+            predicted = _surrogate_prediction(study, out, point, values)
         result = compare(values, lab, alpha=vs.alpha, test=vs.test,
-                         predicted=_surrogate_prediction(study, out, point, values),
+                         predicted={r: v for r, v in predicted.items() if r in values},
                          tolerance_pct=vs.tolerance_pct)
         rounds.append({"stage": stage, "point": point, "result": result, "runs": runs})
         data.append(runs)
@@ -210,6 +208,40 @@ def _refine(ctx, vs, lab, resp, first_runs, first_point, first):
     out.verification_rounds = rounds
     out.verified_points = [point] + list(out.verified_points[1:])
     return result
+
+
+def _choose_again_nsga(ctx, table, k) -> dict:
+    """The surrogates fitted again to ``table`` (the response-surface runs and the
+    verification runs so far), NSGA-II's compromise on them (they replace the first fit's in
+    ``out``: the report's search is the last round's)."""
+    from calibrate.optimize import optimize
+    from calibrate.stages.optimization import objectives_of, response_units, search_box
+    from calibrate.stages.surrogate import fit_gp, fit_quadratic
+
+    study, out = ctx.study, ctx.out
+    op, su = study.stages.optimization, study.stages.surrogate
+    fs, sresp = out.rsm_factors, out.surrogate_responses
+    _, quad = ctx.fit_or_say_failures("response_surface", lambda: fit_quadratic(
+        study, su, table, fs, sresp, f"verification refine {k}: "))
+    out.surrogates = {"quadratic": quad, "gp": fit_gp(study, table, fs, sresp)}
+    box, fixed = search_box(study, out, op)
+    out.optimization = optimize(out.surrogates[su.kind], fs, sresp, objectives_of(study, op),
+                                box, fixed=fixed, population=op.population,
+                                generations=op.generations, seed=op.seed,
+                                compromise=op.compromise, weights=op.weights,
+                                units=response_units(study))
+    return {f: float(out.optimization.chosen[f]) for f in fs}
+
+
+def _choose_again_adaptive(ctx, table) -> tuple[dict, dict]:
+    """The adaptive stage's compromise chosen again with the verification runs so far as data
+    beside its own runs; (point, response -> (mean, sd) predicted there).  ``out.adaptive``
+    stays the stage's sequence (its report section is the sequence's)."""
+    from calibrate.adaptive import choose_again
+
+    study, out = ctx.study, ctx.out
+    again = choose_again(out.adaptive, table, study.stage_seed("adaptive") % (2 ** 32))
+    return dict(again.chosen), dict(again.predicted)
 
 
 def _surrogate_prediction(study, out, point, values) -> dict:
@@ -238,10 +270,12 @@ def report(study, out, sec, df, tmp) -> None:
     rounds = out.verification_rounds
     if rounds:
         last = "verified" if rounds[-1]["result"].passed else "did not verify either"
+        how = ("the adaptive stage's runs, its Gaussian processes were fitted again and chose "
+               "their compromise again" if out.adaptive is not None else
+               "the response-surface runs, the surrogates were fitted again and NSGA-II chose again")
         sec.paragraphs.append(
-            f"Refine: the first point did not verify; its runs joined the response-surface runs, "
-            f"the surrogates were fitted again and NSGA-II chose again, {len(rounds) - 1} time(s); "
-            f"the last point {last}.  Each t-test is on its own point's new replicates; "
+            f"Refine: the first point did not verify; its runs joined {how}, {len(rounds) - 1} "
+            f"time(s); the last point {last}.  Each t-test is on its own point's new replicates; "
             f"{len(rounds)} points were verified in turn.")
         for i, r in enumerate(rounds[:-1], start=1):
             v = r["result"]

@@ -3,7 +3,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from calibrate.adaptive import calibrate_adaptive
+from calibrate.adaptive import calibrate_adaptive, choose_again
 from calibrate.errors import UserError
 
 BOUNDS = {"X7": (0.1, 0.3), "X8": (0.01, 0.09)}
@@ -52,6 +52,25 @@ def test_never_more_than_max_runs_and_the_same_seed_gives_the_same_runs():
     assert a.chosen == b.chosen
     c = calibrate_adaptive(linear(noise=1.0), BOUNDS, TARGETS, max_runs=6, batch=2, seed=4)
     assert not c.history[["X7", "X8"]].equals(a.history[["X7", "X8"]].iloc[:6])
+
+
+def test_choose_again_takes_more_runs_as_data():
+    res = calibrate_adaptive(linear(), BOUNDS, TARGETS, max_runs=10, batch=2, seed=0)
+    p = res.chosen
+    # replicates at the compromise whose box angle comes out 3 deg above what the models say
+    rep, acc = res.predicted["repose"][0], res.predicted["accumulation"][0]
+    runs = pd.DataFrame([{**p, "repose": rep + 3.0 + 0.1 * k, "accumulation": acc}
+                         for k in range(4)])
+    again = choose_again(res, runs, seed=0)
+    mu, _ = again.predict([[p["X7"], p["X8"]]])
+    assert mu[0, 0] > rep + 1.5                     # the refit models see the runs
+    assert again.chosen != res.chosen
+    # the new compromise predicts the targets there, and the sequence is unchanged
+    assert again.predicted["repose"][0] == pytest.approx(34.70, abs=0.35)
+    pd.testing.assert_frame_equal(again.history, res.history)
+    assert choose_again(res, runs, seed=0).chosen == again.chosen       # repeatable
+    with pytest.raises(UserError, match="no column 'accumulation'"):
+        choose_again(res, runs.drop(columns="accumulation"), seed=0)
 
 
 def test_a_resumed_sequence_repeats_no_run():

@@ -88,6 +88,7 @@ def test_every_stage_then_resume_repeats_nothing(tmp_path, warm):
     assert summ["chosen"]["e_sw"]["value"] == pytest.approx(chosen["e_sw"], abs=1e-9)
     assert summ["runs"]["response_surface"] == 2 ** k + 2 * k + 3
     assert summ["runs"]["screening"] == 12 and summ["seconds"]["verification"] > 0
+    assert summ["invocations"] == 1 and summ["seconds_all_invocations"] == summ["seconds"]
     assert summ["reachable"] == {"restitution": True, "all": True}
     # one relative error: the minimax compares the objective's own value
     assert summ["compromise"] == {"rule": "minimax", "compared": "values"}
@@ -104,6 +105,16 @@ def test_every_stage_then_resume_repeats_nothing(tmp_path, warm):
     with ResultStore(tmp_path / "out", mode="r") as store:
         assert {st: sorted(store.completed(st)) for st in store.stages()} == before
     assert {p: p.stat().st_mtime_ns for p in (tmp_path / "out" / "runs").rglob("*.h5")} == mtimes
+    # the resumed invocation's summary and report say what both invocations took: each stage
+    # adds this invocation's seconds to what the store's ledger held
+    summ2 = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summ2["invocations"] == 2
+    for st in ("screening", "steepest_ascent", "response_surface", "surrogate", "optimization",
+               "verification"):
+        assert summ2["seconds_all_invocations"][st] == pytest.approx(
+            summ["seconds"][st] + summ2["seconds"][st], abs=2e-3)
+        assert summ2["seconds_all_invocations"][st] > summ2["seconds"][st]
+    assert "wall s, all invocations" in (tmp_path / "out" / "report.md").read_text()
     # the report can be rebuilt alone
     html = (tmp_path / "out" / "report.html").read_text()
     (tmp_path / "out" / "report.html").unlink()
@@ -294,6 +305,8 @@ def test_fresh_keeps_one_set_of_discarded_runs_and_the_old_report_is_marked_stal
     assert len(sets) == 1 and not sets & {"20260101-000000-1", "20260102-000000-2"}
     assert {p.name.split("-", 1)[0] for p in discarded.iterdir()} == {"response_surface",
                                                                      "verification"}
+    # the copied study ran once before; run afresh, its ledger of seconds starts again
+    assert json.loads((out / "summary.json").read_text())["invocations"] == 1
 
 
 def test_runs_of_different_builds_are_said_to_be_mixed(drop_done, tmp_path):

@@ -1,5 +1,6 @@
 """``verification.refine``: a point that does not verify gives its runs to the surrogates,
-NSGA-II chooses again and new replicates verify the new point (the drop study)."""
+NSGA-II chooses again (or the adaptive stage's Gaussian processes, fitted again, choose their
+compromise again) and new replicates verify the new point (the drop study)."""
 import json
 from pathlib import Path
 
@@ -42,18 +43,24 @@ def test_refine_needs_one_point_from_the_optimization(tmp_path, extra, words):
     assert exc.value.key == "stages.verification.refine" and words in str(exc.value)
 
 
-def test_refine_is_refused_beside_the_adaptive_stage(tmp_path):
-    doc = yaml.safe_load(drop_study(tmp_path, {"refine": 1}).read_text())
-    doc["stages"] = {"adaptive": {"initial": 4, "max_runs": 6},
-                     "verification": {"replicates": 2, "refine": 1}}
-    (tmp_path / "a.yaml").write_text(yaml.safe_dump(doc, sort_keys=False))
-    with pytest.raises(StudyError, match="the adaptive stage's compromise"):
-        load_study(tmp_path / "a.yaml")
-
-
-def test_each_failed_point_gives_its_runs_to_the_next_choice(tmp_path, warm):
-    # a tolerance no replicate mean meets: every point fails, so both rounds of refine run
+def failing_study(tmp_path, kind) -> Path:
+    """A tolerance no replicate mean meets: every point fails, so both rounds of refine run;
+    after NSGA-II on the design's quadratic, or after the adaptive stage."""
     path = drop_study(tmp_path, {"replicates": 3, "tolerance_pct": 1e-6, "refine": 2})
+    if kind == "adaptive":
+        doc = yaml.safe_load(path.read_text())
+        doc["stages"] = {"adaptive": {"initial": 4, "max_runs": 6},
+                         "verification": {"replicates": 3, "tolerance_pct": 1e-6, "refine": 2}}
+        path.write_text(yaml.safe_dump(doc, sort_keys=False))
+    return path
+
+
+@pytest.mark.parametrize("kind, refit", [
+    ("nsga", "The search below is the last of 3"),
+    ("adaptive", "its Gaussian processes were fitted again and chose their compromise again"),
+])
+def test_each_failed_point_gives_its_runs_to_the_next_choice(tmp_path, warm, kind, refit):
+    path = failing_study(tmp_path, kind)
     assert main(["run", str(path), "--progress", "quiet"]) == 0
     out = tmp_path / "out"
     summ = json.loads((out / "summary.json").read_text())
@@ -62,7 +69,9 @@ def test_each_failed_point_gives_its_runs_to_the_next_choice(tmp_path, warm):
                                             "verification_refine_2"]
     assert not any(r["passed"] for r in rounds) and summ["verified"] is False
     assert summ["runs"]["verification_refine_1"] == summ["runs"]["verification_refine_2"] == 3
-    # each choice differs from the last: the runs at the last point moved the surrogate
+    if kind == "adaptive":
+        assert summ["runs"]["adaptive"] == 6
+    # each choice differs from the last: the runs at the last point moved the models
     pts = [r["point"] for r in rounds]
     assert pts[0] != pts[1] != pts[2]
     # the study's verdict, its chosen parameters and calibrated.yaml are the last point's
@@ -75,7 +84,7 @@ def test_each_failed_point_gives_its_runs_to_the_next_choice(tmp_path, warm):
     assert len(seeds) == 9                                   # new seeds every round
     md = (out / "report.md").read_text()
     assert "point 1 of 3 (did not verify)" in md and "point 2 of 3 (did not verify)" in md
-    assert "The search below is the last of 3" in md
+    assert refit in md
     # the same command again runs nothing and chooses the same points
     before = {p: p.stat().st_mtime_ns for p in (out / "runs").rglob("*.h5")}
     assert main(["run", str(path), "--progress", "quiet"]) == 0
