@@ -129,18 +129,16 @@ def run_study(study, *, workers=None, scheduler=None, client=None, progress: str
                 _pipeline(study, out, clock, runner, ref, store, prog)
             finally:
                 q.__exit__(None, None, None)
+        # the store stays open (and locked) for the report, whose seconds join its ledger
+        with clock("report"):
+            q = _quiet_fits()
+            try:
+                out.report = write_study_report(study, out)
+            finally:
+                q.__exit__(None, None, None)
     finally:
         clock.store = None
         store.close()
-    with clock("report"):
-        q = _quiet_fits()
-        try:
-            out.report = write_study_report(study, out)
-        finally:
-            q.__exit__(None, None, None)
-    with ResultStore(study.output) as store:     # the report's seconds join the ledger
-        store.add_stage_seconds("report", out.timings["report"])
-        out.timings_all["report"] = store.stage_seconds("report")
     from calibrate.summary import write_summary
     build = out.builds[0] if len(out.builds) == 1 else (out.builds or None)
     out.summary = write_summary(study, out, build)
