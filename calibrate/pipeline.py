@@ -81,10 +81,7 @@ class _Clock:
                 out = clock.outcome
                 out.timings[stage] = out.timings.get(stage, 0.0) + dt
                 if clock.store is not None:
-                    clock.store.add_stage_seconds(stage, dt)
-                    total = clock.store.stage_seconds(stage)
-                    if total is not None:
-                        out.timings_all[stage] = total
+                    out.timings_all[stage] = clock.store.add_stage_seconds(stage, dt)
         return _Ctx()
 
 
@@ -137,7 +134,6 @@ def run_study(study, *, workers=None, scheduler=None, client=None, progress: str
             finally:
                 q.__exit__(None, None, None)
     finally:
-        clock.store = None
         store.close()
     from calibrate.summary import write_summary
     build = out.builds[0] if len(out.builds) == 1 else (out.builds or None)

@@ -417,20 +417,17 @@ class ResultStore:
         _atomic_write_text(self.root / "seconds.json",
                            json.dumps({k: [s, n] for k, (s, n) in doc.items()}, indent=1))
 
-    def add_stage_seconds(self, stage: str, seconds: float) -> None:
+    def add_stage_seconds(self, stage: str, seconds: float) -> tuple[float, int]:
         """Add one invocation's wall seconds of ``stage`` to the store's ledger
         (``seconds.json``), so that a study resumed over several invocations can say what all
-        of them took.  Discarding a stage's runs drops its entry; ``--fresh`` the ledger."""
+        of them took; returns the stage's (seconds, invocations) so far.  Discarding a stage's
+        runs drops its entry; ``--fresh`` the ledger."""
         self._require_writer()
         doc = self._seconds_ledger()
         total, count = doc.get(stage, (0.0, 0))
         doc[stage] = (total + float(seconds), count + 1)
         self._write_seconds_ledger(doc)
-
-    def stage_seconds(self, stage: str) -> tuple[float, int] | None:
-        """(wall seconds, invocations) of ``stage`` over every invocation that ran it since its
-        runs were last discarded; None if none recorded any."""
-        return self._seconds_ledger().get(stage)
+        return doc[stage]
 
     def clear_seconds(self) -> None:
         """Start the ledger of wall seconds again (a study run afresh)."""

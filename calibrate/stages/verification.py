@@ -183,23 +183,17 @@ def _refine(ctx, vs, lab, resp, first_runs, first_point, first):
     adaptive = out.adaptive is not None
     data = [first_runs] if adaptive else [out.tables["response_surface"], first_runs]
     result, point = first, first_point
+    choose = _choose_again_adaptive if adaptive else _choose_again_nsga
+    verified = [r for r in resp if r in lab]
     for k in range(1, vs.refine + 1):
         table = pd.concat(data, ignore_index=True)
-        if adaptive:
-            point, predicted = _choose_again_adaptive(ctx, table)
-            n_data = int((out.adaptive.history["status"] == "ok").sum()) + len(table)
-        else:
-            point = _choose_again_nsga(ctx, table, k)
-            n_data = len(table)
+        point, predicted, n_data = choose(ctx, table, k, verified)
         stage = f"verification_refine_{k}"
         ctx.prog.message(f"verification: refine {k} of {vs.refine}: the {n_data} runs so far "
                          f"choose {', '.join(f'{f} = {v:.4g}' for f, v in point.items())}; {vs.replicates} new replicates there")
         runs = ctx.run_points(stage, [point] * vs.replicates)
-        values = {r: runs[r].to_numpy(dtype=float) for r in resp if r in lab}
-        if not adaptive:
-            predicted = _surrogate_prediction(study, out, point, values)
-        result = compare(values, lab, alpha=vs.alpha, test=vs.test,
-                         predicted={r: v for r, v in predicted.items() if r in values},
+        values = {r: runs[r].to_numpy(dtype=float) for r in verified}
+        result = compare(values, lab, alpha=vs.alpha, test=vs.test, predicted=predicted,
                          tolerance_pct=vs.tolerance_pct)
         rounds.append({"stage": stage, "point": point, "result": result, "runs": runs})
         data.append(runs)
@@ -210,10 +204,11 @@ def _refine(ctx, vs, lab, resp, first_runs, first_point, first):
     return result
 
 
-def _choose_again_nsga(ctx, table, k) -> dict:
+def _choose_again_nsga(ctx, table, k, verified) -> tuple[dict, dict, int]:
     """The surrogates fitted again to ``table`` (the response-surface runs and the
     verification runs so far), NSGA-II's compromise on them (they replace the first fit's in
-    ``out``: the report's search is the last round's)."""
+    ``out``: the report's search is the last round's); (point, what the surrogate predicts
+    there for the ``verified`` responses, the runs the choice saw)."""
     from calibrate.optimize import optimize
     from calibrate.stages.optimization import objectives_of, response_units, search_box
     from calibrate.stages.surrogate import fit_gp, fit_quadratic
@@ -230,18 +225,21 @@ def _choose_again_nsga(ctx, table, k) -> dict:
                                 generations=op.generations, seed=op.seed,
                                 compromise=op.compromise, weights=op.weights,
                                 units=response_units(study))
-    return {f: float(out.optimization.chosen[f]) for f in fs}
+    point = {f: float(out.optimization.chosen[f]) for f in fs}
+    return point, _surrogate_prediction(study, out, point, verified), len(table)
 
 
-def _choose_again_adaptive(ctx, table) -> tuple[dict, dict]:
+def _choose_again_adaptive(ctx, table, k, verified) -> tuple[dict, dict, int]:
     """The adaptive stage's compromise chosen again with the verification runs so far as data
-    beside its own runs; (point, response -> (mean, sd) predicted there).  ``out.adaptive``
-    stays the stage's sequence (its report section is the sequence's)."""
+    beside its own runs; (point, response -> (mean, sd) predicted there for the ``verified``
+    responses, the runs the choice saw).  ``out.adaptive`` stays the stage's sequence (its
+    report section is the sequence's)."""
     from calibrate.adaptive import choose_again
 
     study, out = ctx.study, ctx.out
     again = choose_again(out.adaptive, table, study.stage_seed("adaptive") % (2 ** 32))
-    return dict(again.chosen), dict(again.predicted)
+    predicted = {r: v for r, v in again.predicted.items() if r in verified}
+    return dict(again.chosen), predicted, int((again.history["status"] == "ok").sum()) + len(table)
 
 
 def _surrogate_prediction(study, out, point, values) -> dict:
