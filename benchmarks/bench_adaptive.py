@@ -12,12 +12,20 @@ the run-to-run scatter of a DEM angle).  For each seed both methods calibrate it
 * ``adaptive``: :func:`calibrate.adaptive.calibrate_adaptive` with at most ``--max-runs``
   runs in rounds of ``--batch``.
 
+``--case one`` is Study A's shape instead: one response (a stacking angle, target 24.92 deg)
+of three factors in Study A's box (A 0.15-0.35, B 0.2-0.4, C 0.05-0.25), smooth, met on a
+surface of points (the source's A, B, C are one of many), with the same noise; only the
+adaptive methods run there.  ``--compromise expected,mean`` runs the adaptive method with
+each way of choosing its compromise (:mod:`calibrate.adaptive`).
+
 It prints, per method, the median over the seeds of the true worst relative error at the
 chosen point (the noise-free stand-in, %), of the distance to the true optimum (unit cube of
-the bounds) and of the runs used.
+the bounds; case two), the runs used, and the share of seeds whose chosen point is truly
+within 1 % and 2 % of every target (what a verification at the point can pass).
 
     .venv/bin/python benchmarks/bench_adaptive.py                  # 10 seeds, at most 10 runs
     .venv/bin/python benchmarks/bench_adaptive.py --seeds 3 --noise 0.5
+    .venv/bin/python benchmarks/bench_adaptive.py --case one --seeds 20 --max-runs 16 --compromise expected,mean
 """
 from __future__ import annotations
 
@@ -31,7 +39,7 @@ import pandas as pd
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
-from calibrate.adaptive import calibrate_adaptive  # noqa: E402
+from calibrate.adaptive import COMPROMISES, calibrate_adaptive  # noqa: E402
 
 BOUNDS = {"X7": (0.1, 0.3), "X8": (0.01, 0.09)}
 TARGETS = {"repose": (34.70, 0.49, 10), "accumulation": (29.05, 0.32, 10)}
@@ -44,6 +52,29 @@ def truth(x7, x8):
     repose = 34.70 + 45.0 * a + 60.0 * b - 150.0 * a ** 2 + 2.0 * np.sin(25.0 * b)
     accumulation = 29.05 + 20.0 * a + 150.0 * b + 800.0 * a * b + 1.5 * (np.exp(12.0 * a) - 1 - 12.0 * a)
     return repose, accumulation
+
+
+BOUNDS_ONE = {"A": (0.15, 0.35), "B": (0.2, 0.4), "C": (0.05, 0.25)}
+TARGETS_ONE = {"angle": (24.92, 0.5, 10)}
+
+
+def truth_one(A, B, C):
+    """The one-response stand-in: rises with B and C, falls with A, curved in B and C; 24.92
+    deg on a surface through the box."""
+    return (18.0 + 10.0 * (B - 0.2) / 0.2 + 6.0 * (C - 0.05) / 0.2 - 2.0 * (A - 0.15) / 0.2
+            + 3.0 * np.sin(6.0 * B) * (C - 0.15) / 0.1)
+
+
+def worst_error_one(p) -> float:
+    return 100.0 * abs(truth_one(p["A"], p["B"], p["C"]) - 24.92) / 24.92
+
+
+def make_simulate_one(noise: float):
+    def simulate(params, seed):
+        rng = np.random.default_rng(seed)
+        y = truth_one(params["A"], params["B"], params["C"])
+        return {"angle": float(y + noise * rng.standard_normal())}
+    return simulate
 
 
 def worst_error(p) -> float:
@@ -91,31 +122,55 @@ def main(argv=None):
     ap.add_argument("--noise", type=float, default=1.0, help="noise sd of each response (deg)")
     ap.add_argument("--max-runs", type=int, default=10)
     ap.add_argument("--batch", type=int, default=2)
+    ap.add_argument("--case", choices=("two", "one"), default="two",
+                    help="two responses of X7, X8 (default) or one response of A, B, C")
+    ap.add_argument("--compromise", default="expected",
+                    help="comma-separated: the adaptive method's compromise(s), expected and/or mean")
     args = ap.parse_args(argv)
+    comps = [c.strip() for c in args.compromise.split(",") if c.strip()]
     if args.seeds < 1 or args.max_runs < 4 or args.batch < 1 or not args.noise >= 0:
         ap.error("--seeds >= 1, --max-runs >= 4, --batch >= 1, --noise >= 0")
-    simulate = make_simulate(args.noise)
+    if not comps or any(c not in COMPROMISES for c in comps):
+        ap.error("--compromise: expected and/or mean, comma-separated")
+    if args.case == "two":
+        simulate, bounds, targets, err = make_simulate(args.noise), BOUNDS, TARGETS, worst_error
+    else:
+        simulate, bounds, targets, err = (make_simulate_one(args.noise), BOUNDS_ONE, TARGETS_ONE,
+                                          worst_error_one)
     rows = []
     for seed in range(args.seeds):
-        t0 = time.perf_counter()
-        chosen, n = rsm_workflow(simulate, seed)
-        rows.append({"method": "rsm (CCD 13 + quadratic + NSGA-II)", "seed": seed, "runs": n,
-                     "worst_error_pct": worst_error(chosen), "distance": distance(chosen),
-                     "seconds": time.perf_counter() - t0})
-        t0 = time.perf_counter()
-        res = calibrate_adaptive(simulate, BOUNDS, TARGETS, max_runs=args.max_runs,
-                                 batch=args.batch, seed=seed)
-        rows.append({"method": f"adaptive (<= {args.max_runs} runs, batch {args.batch})",
-                     "seed": seed, "runs": res.n_runs, "worst_error_pct": worst_error(res.chosen),
-                     "distance": distance(res.chosen), "seconds": time.perf_counter() - t0})
-        print(f"seed {seed}: rsm {rows[-2]['worst_error_pct']:.2f} % ({rows[-2]['runs']} runs), "
-              f"adaptive {rows[-1]['worst_error_pct']:.2f} % ({rows[-1]['runs']} runs, {res.stopped})",
-              flush=True)
+        line = []
+        if args.case == "two":
+            t0 = time.perf_counter()
+            chosen, n = rsm_workflow(simulate, seed)
+            rows.append({"method": "rsm (CCD 13 + quadratic + NSGA-II)", "seed": seed, "runs": n,
+                         "worst_error_pct": err(chosen), "distance": distance(chosen),
+                         "seconds": time.perf_counter() - t0})
+            line.append(f"rsm {rows[-1]['worst_error_pct']:.2f} % ({n} runs)")
+        for comp in comps:
+            t0 = time.perf_counter()
+            res = calibrate_adaptive(simulate, bounds, targets, max_runs=args.max_runs,
+                                     batch=args.batch, seed=seed, compromise=comp)
+            rows.append({"method": f"adaptive, compromise {comp} (<= {args.max_runs} runs, "
+                         f"batch {args.batch})", "seed": seed, "runs": res.n_runs,
+                         "worst_error_pct": err(res.chosen),
+                         "distance": distance(res.chosen) if args.case == "two" else np.nan,
+                         "seconds": time.perf_counter() - t0})
+            line.append(f"adaptive {comp} {rows[-1]['worst_error_pct']:.2f} % ({res.n_runs} "
+                        f"runs, {res.stopped})")
+        print(f"seed {seed}: " + ", ".join(line), flush=True)
     df = pd.DataFrame(rows)
-    print(f"\n# stand-in: noise sd {args.noise:g} deg, true optimum X7 = 0.18, X8 = 0.04; "
-          f"medians over {args.seeds} seeds")
-    print(df.groupby("method", sort=False)[["runs", "worst_error_pct", "distance", "seconds"]]
-          .median().round(3).to_string())
+    where = ("true optimum X7 = 0.18, X8 = 0.04" if args.case == "two"
+             else "one response of A, B, C, the target met on a surface")
+    print(f"\n# stand-in ({args.case}): noise sd {args.noise:g} deg, {where}; medians over "
+          f"{args.seeds} seeds, and the share of seeds truly within 1 % and 2 %")
+    g = df.groupby("method", sort=False)
+    table = g[["runs", "worst_error_pct", "distance", "seconds"]].median()
+    table["mean_error_pct"] = g["worst_error_pct"].mean()
+    table["max_error_pct"] = g["worst_error_pct"].max()
+    table["within_1pct"] = g["worst_error_pct"].apply(lambda e: float((e <= 1.0).mean()))
+    table["within_2pct"] = g["worst_error_pct"].apply(lambda e: float((e <= 2.0).mean()))
+    print(table.round(3).to_string())
 
 
 if __name__ == "__main__":

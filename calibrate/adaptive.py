@@ -18,11 +18,21 @@ lab targets in few runs:
    chosen where the noise makes it worth more than a new point).  A batch is filled
    greedily: after each pick the models are told that the pick returned their mean there
    (the "kriging believer"), which lowers the worth of its neighbourhood, so the batch spreads;
-3. the stop: when the predicted compromise (the minimum of the models' ``f``) meets every
-   target within its tolerance and the models' 95 % half-width there is within it too, after
-   at least one round, or at ``max_runs``.  Models fitted to the space-filling start alone
-   have not been run where they place the optimum: on Study A's cylinder lift the start's 8
-   runs gave a compromise predicted within 3 % that re-ran 4.3 % off.
+3. the stop: when the predicted compromise meets every target within its tolerance and the
+   models' 95 % half-width there is within it too, after at least one round, or at
+   ``max_runs``.  Models fitted to the space-filling start alone have not been run where they
+   place the optimum: on Study A's cylinder lift the start's 8 runs gave a compromise
+   predicted within 3 % that re-ran 4.3 % off.
+
+The compromise (``compromise="expected"``, the default) is the point of the smallest worst
+relative error *expected over the models' uncertainty* of the mean responses: the mean over
+the fixed normal draws of ``f(mu + sd_mean z)``, with ``sd_mean`` the models' sd without their
+white noise (the scatter of one run, which a verification's mean of replicates averages
+out).  Where the targets are met on a whole surface of points, as Study A's one stacking
+angle is by many (A, B, C), the means alone (``compromise="mean"``, the choice until
+2026-12-24) take whichever point of it the optimizer finds first, which may lie where the
+runs are few and the models wrong; the expected error takes the point the runs pin down
+(``benchmarks/bench_adaptive.py --case one``: docs/validation/adaptive.md).
 
 The acquisition is written here: the libraries that have batch expected improvement
 (BoTorch, Ax) need PyTorch, a dependency of several GB for a few dozen lines; scikit-learn,
@@ -49,6 +59,7 @@ from calibrate.errors import UserError
 
 N_MC = 128              # posterior draws per candidate for the expected improvement
 N_CANDIDATES = 1024     # Sobol candidates of the unit cube per pick
+COMPROMISES = ("expected", "mean")   # what the compromise minimises (module doc)
 
 
 @dataclass
@@ -65,6 +76,7 @@ class AdaptiveResult:
     stopped : why the loop ended ("converged" or "max_runs").
     reachability : :class:`calibrate.reachability.Reachability` from the final models.
     models : response -> the fitted ``GaussianProcessRegressor`` (inputs in the unit cube).
+    compromise : what the compromise minimised ("expected" or "mean", module doc).
     """
 
     chosen: dict[str, float]
@@ -77,6 +89,7 @@ class AdaptiveResult:
     models: dict = field(default_factory=dict, repr=False)
     bounds: dict = field(default_factory=dict)
     targets: dict = field(default_factory=dict)
+    compromise: str = "expected"
 
     def predict(self, X):
         """Mean and sd (n, n_responses) of the final models at actual-unit points ``X``."""
@@ -128,7 +141,14 @@ def _fit(U: np.ndarray, y: np.ndarray, seed: int, kernel=None):
     from sklearn.exceptions import ConvergenceWarning
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ConvergenceWarning)
-        return gp.fit(U, y)
+        gp.fit(U, y)
+    # the white-noise variance in the response's units: the kernel's noise level is in the
+    # units of y scaled to sd 1 (normalize_y divides by np.std(y), by 1 where that is below
+    # 10 eps); the predicted sd includes it, the sd of the mean response does not
+    scale = float(np.std(y))
+    scale = scale if scale >= 10 * np.finfo(float).eps else 1.0
+    gp.noise_var_ = float(gp.kernel_.k2.noise_level) * scale * scale
+    return gp
 
 
 def _worst_rel(mu: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -137,17 +157,37 @@ def _worst_rel(mu: np.ndarray, t: np.ndarray) -> np.ndarray:
 
 
 class _Models:
-    """The GPs of every response, with the vectorised objective and its expected improvement."""
+    """The GPs of every response, with the vectorised objective, its expected value over the
+    models' uncertainty and its expected improvement."""
 
-    def __init__(self, gps, t, z):
-        self.gps, self.t, self.z = gps, t, z
+    def __init__(self, gps, t, z, compromise="expected"):
+        self.gps, self.t, self.z, self.compromise = gps, t, z, compromise
 
-    def mean_sd(self, U):
+    def mean_sd(self, U, latent=False):
+        """Predicted mean and sd (n, responses); ``latent``: the sd of the mean response,
+        the white noise (one run's scatter) taken out."""
         out = [g.predict(U, return_std=True) for g in self.gps]
-        return np.column_stack([o[0] for o in out]), np.column_stack([o[1] for o in out])
+        mu = np.column_stack([o[0] for o in out])
+        sd = np.column_stack([o[1] for o in out])
+        if latent:
+            noise = np.array([g.noise_var_ for g in self.gps])
+            sd = np.sqrt(np.maximum(sd * sd - noise, 0.0))
+        return mu, sd
 
     def f(self, U):
         return _worst_rel(self.mean_sd(U)[0], self.t)
+
+    def expected_f(self, U):
+        """The worst relative error expected over the models' posterior of the mean
+        responses (the fixed normal draws of :meth:`ei`): the error of the mean plus what
+        the models do not know there."""
+        mu, sd = self.mean_sd(U, latent=True)
+        Y = mu[None] + sd[None] * self.z[:, None, :]
+        return _worst_rel(Y, self.t).mean(axis=0)
+
+    def objective(self, U):
+        """What the compromise minimises."""
+        return self.expected_f(U) if self.compromise == "expected" else self.f(U)
 
     def ei(self, U, f_best):
         mu, sd = self.mean_sd(U)
@@ -196,20 +236,22 @@ def _candidates(d: int, rng_design: int) -> np.ndarray:
     return qmc.Sobol(d=d, scramble=True, seed=rng_design).random(N_CANDIDATES)
 
 
-def _compromise(H_all, names, lo, hi, resp, t, z, seed, cand_sobol):
+def _compromise(H_all, names, lo, hi, resp, t, z, seed, cand_sobol, compromise):
     """The models fitted to the runs of ``H_all`` that are data, and their compromise: the
-    minimum of the worst predicted relative error over the candidates, L-BFGS-B refinements
-    of the best of them and the points run, away from the runs that failed.  Returns (U,
-    U_failed, gps, models, candidates, u_best) in the unit cube of the bounds."""
+    minimum of the worst relative error (``compromise`` "expected": expected over the models'
+    posterior of the mean responses; "mean": of the predicted means) over the candidates,
+    L-BFGS-B refinements of the best of them and the points run, away from the runs that
+    failed.  Returns (U, U_failed, gps, models, candidates, u_best) in the unit cube of the
+    bounds."""
     good = (H_all["status"] == "ok").to_numpy()
     H = H_all[good]
     U = (H[names].to_numpy(float) - lo) / (hi - lo)
     U_failed = (H_all[names].to_numpy(float)[~good] - lo) / (hi - lo)
     gps = [_fit(U, H[r].to_numpy(float), int(seed)) for r in resp]
-    models = _Models(gps, t, z)
+    models = _Models(gps, t, z, compromise)
     start = np.vstack([cand_sobol[_runs_here(cand_sobol, U, U_failed)], U])
-    Uc = np.vstack([_refine(models.f, start), U])
-    fc = np.where(_runs_here(Uc, U, U_failed), models.f(Uc), np.inf)
+    Uc = np.vstack([_refine(models.objective, start), U])
+    fc = np.where(_runs_here(Uc, U, U_failed), models.objective(Uc), np.inf)
     return U, U_failed, gps, models, Uc, Uc[int(np.argmin(fc))]
 
 
@@ -233,7 +275,8 @@ def choose_again(result: AdaptiveResult, runs: pd.DataFrame, seed) -> AdaptiveRe
     extra = runs[names + resp].astype(float).assign(status="ok")
     H_all = pd.concat([result.history[names + resp + ["status"]], extra], ignore_index=True)
     _, _, gps, models, _, u_best = _compromise(H_all, names, lo, hi, resp, t, z, int(seed),
-                                               _candidates(len(names), rng_design))
+                                               _candidates(len(names), rng_design),
+                                               result.compromise)
     mu, sd = models.mean_sd(u_best[None, :])
     return dataclasses.replace(
         result, chosen={f: float(v) for f, v in zip(names, lo + u_best * (hi - lo))},
@@ -244,7 +287,8 @@ def choose_again(result: AdaptiveResult, runs: pd.DataFrame, seed) -> AdaptiveRe
 def calibrate_adaptive(simulate, bounds: dict[str, tuple[float, float]], targets: dict,
                        max_runs: int = 12, batch: int = 2, seed: int = 0,
                        initial: int | None = None, tolerance_pct: float = 3.0,
-                       run_batch=None, history: pd.DataFrame | None = None) -> AdaptiveResult:
+                       run_batch=None, history: pd.DataFrame | None = None,
+                       compromise: str = "expected") -> AdaptiveResult:
     """Calibrate ``simulate`` against ``targets`` in at most ``max_runs`` runs (module doc).
 
     simulate : ``simulate(params: dict, seed: int) -> dict`` of responses, or None for a run
@@ -261,6 +305,9 @@ def calibrate_adaptive(simulate, bounds: dict[str, tuple[float, float]], targets
     history : runs already made (the layout of :attr:`AdaptiveResult.history`), e.g. of an
         interrupted call: the sequence is replayed and each of them is reused where it comes
         again, so none is repeated and the sequence is the uninterrupted one.
+    compromise : "expected" (default): the compromise minimises the worst relative error
+        expected over the models' uncertainty of the mean responses; "mean": that of the
+        predicted means (the choice before 2026-12-24; module doc).
     """
     names = list(bounds)
     if not names:
@@ -283,6 +330,9 @@ def calibrate_adaptive(simulate, bounds: dict[str, tuple[float, float]], targets
         raise UserError(f"adaptive: max_runs {max_runs!r} must be >= initial ({initial})")
     if not (math.isfinite(tolerance_pct) and tolerance_pct > 0):
         raise UserError(f"adaptive: tolerance_pct {tolerance_pct!r}: give a number > 0")
+    if compromise not in COMPROMISES:
+        raise UserError(f"adaptive: compromise {compromise!r}: give one of "
+                        f"{', '.join(COMPROMISES)}")
     lo, hi = _box(bounds)
     resp = list(tg)
     t = np.array([tg[r][0] for r in resp])
@@ -351,7 +401,7 @@ def calibrate_adaptive(simulate, bounds: dict[str, tuple[float, float]], targets
                             "Fix the cause of the failures or narrow the bounds")
         H = H_all[good]
         U, U_failed, gps, models, Uc, u_best = _compromise(H_all, names, lo, hi, resp, t, z,
-                                                           int(seed), cand_sobol)
+                                                           int(seed), cand_sobol, compromise)
         mu, sd = models.mean_sd(u_best[None, :])
         err = np.abs(mu[0] - t) / np.abs(t)
         half = 1.96 * sd[0] / np.abs(t)
@@ -397,4 +447,4 @@ def calibrate_adaptive(simulate, bounds: dict[str, tuple[float, float]], targets
                           predicted={r: (float(mu[0, j]), float(sd[0, j])) for j, r in enumerate(resp)},
                           rounds=pd.DataFrame(log), stopped=stopped, reachability=reach,
                           models=dict(zip(resp, gps)), bounds=dict(bounds),
-                          targets={r: tg[r] for r in resp})
+                          targets={r: tg[r] for r in resp}, compromise=compromise)

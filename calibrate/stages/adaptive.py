@@ -5,8 +5,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from calibrate.adaptive import COMPROMISES
+
 KEYS = {"skip": "", "factors": "", "initial": "", "batch": "", "max_runs": "",
-        "tolerance_pct": "", "on_unreachable": "", "ranges": ""}
+        "tolerance_pct": "", "on_unreachable": "", "ranges": "", "compromise": ""}
 RUNS_LAB_TESTS = True
 CHOOSES_ITS_RUNS = True          # its points are chosen while it runs: no design beforehand
 DECIDES_REACHABILITY = True      # its surrogate is the one its compromise comes from
@@ -26,6 +28,7 @@ class AdaptiveStage:
     tolerance_pct: float
     on_unreachable: str = "stop"
     ranges: dict | None = None       # factor -> (low, high), units typed; default low..high
+    compromise: str = "expected"     # calibrate.adaptive.COMPROMISES
     data: None = None
     replicates: int = 1
     name: str = "adaptive"
@@ -63,13 +66,17 @@ def parse(ctx, raw) -> AdaptiveStage | None:
     on_unreach = rd.text(f"{path}.on_unreachable", s.get("on_unreachable", "stop"),
                          ("stop", "continue"))
     rg = ctx.ranges_map(f"{path}.ranges", s["ranges"]) if "ranges" in s else None
-    return AdaptiveStage(tuple(fs), initial, batch, max_runs, tol, on_unreach, rg)
+    comp = rd.text(f"{path}.compromise", s.get("compromise", "expected"), COMPROMISES)
+    return AdaptiveStage(tuple(fs), initial, batch, max_runs, tol, on_unreach, rg, comp)
 
 
 def describe(study, st) -> str:
     init = st.initial if st.initial is not None else "2 x factors + 2"
+    how = ("expected over the models' uncertainty" if st.compromise == "expected"
+           else "of the predicted means")
     return (f"Gaussian processes choose the runs on {', '.join(st.factors)}: {init} "
-            f"space-filling, then rounds of {st.batch}, at most {st.max_runs}")
+            f"space-filling, then rounds of {st.batch}, at most {st.max_runs}; the compromise "
+            f"minimises the worst relative error {how}")
 
 
 def planned_runs(study, st) -> int | str:
@@ -122,7 +129,7 @@ def run(ctx, st) -> None:
     res = calibrate_adaptive(None, bounds, targets, max_runs=st.max_runs, batch=st.batch,
                              seed=study.stage_seed("adaptive") % (2 ** 32),
                              initial=st.initial, tolerance_pct=st.tolerance_pct,
-                             run_batch=run_batch)
+                             run_batch=run_batch, compromise=st.compromise)
     out.adaptive = res
     out.tables["adaptive"] = res.history
     out.rsm_factors = list(st.factors)
@@ -161,7 +168,11 @@ def report_section(study, out, tmp):
         + ("the models' compromise met every target within "
            f"{study.stages.adaptive.tolerance_pct:g} % with a small enough uncertainty"
            if res.stopped == "converged" else f"at max_runs = {study.stages.adaptive.max_runs}")
-        + ". Predicted compromise: " + ", ".join(f"{f} = {v:.4g}" for f, v in res.chosen.items())
+        + ". Predicted compromise ("
+        + ("the smallest worst relative error expected over the models' uncertainty of the "
+           "mean responses" if res.compromise == "expected"
+           else "the smallest worst relative error of the predicted means")
+        + "): " + ", ".join(f"{f} = {v:.4g}" for f, v in res.chosen.items())
         + "; predicted there: " + ", ".join(f"{r} {m:.4g} +/- {sd:.2g}"
                                             for r, (m, sd) in res.predicted.items()) + "."])
     cols = ["run", "round"] + fs + list(res.targets) + ["seed", "status"]

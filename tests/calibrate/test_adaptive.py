@@ -163,6 +163,8 @@ def test_bad_input():
         calibrate_adaptive(linear(), BOUNDS, TARGETS, max_runs=2)
     with pytest.raises(UserError, match="nonzero"):
         calibrate_adaptive(linear(), BOUNDS, {"repose": 0.0})
+    with pytest.raises(UserError, match="compromise 'median': give one of expected, mean"):
+        calibrate_adaptive(linear(), BOUNDS, TARGETS, compromise="median")
 
     def bad(p, s):
         return {"repose": 1.0}
@@ -190,3 +192,63 @@ def test_the_adaptive_stage_in_a_study_file():
     doc["stages"]["adaptive"]["max_runs"] = 2
     with pytest.raises(StudyError, match="stages.adaptive.max_runs"):
         loads_study(yaml.safe_dump(doc), path)
+    doc["stages"]["adaptive"]["max_runs"] = 12
+    assert st.compromise == "expected"
+    doc["stages"]["adaptive"]["compromise"] = "mean"
+    assert loads_study(yaml.safe_dump(doc), path).stages.adaptive.compromise == "mean"
+    doc["stages"]["adaptive"]["compromise"] = "means"
+    with pytest.raises(StudyError, match=r"stages.adaptive.compromise.*'means' is not allowed"
+                       r".*did you mean 'mean'"):
+        loads_study(yaml.safe_dump(doc), path)
+
+
+def _level_set_runs(n_near=14, n_far=3, noise=0.3, seed=5):
+    """y = 10 + 5 x0 + noise: the target 12.5 is met on the whole line x0 = 0.5; most runs
+    lie at x1 < 0.3, a few at x1 > 0.7."""
+    rng = np.random.default_rng(seed)
+    U = np.vstack([np.column_stack([rng.uniform(0, 1, n_near), rng.uniform(0, 0.3, n_near)]),
+                   np.column_stack([rng.uniform(0, 1, n_far), rng.uniform(0.7, 1, n_far)])])
+    y = 10 + 5 * U[:, 0] + noise * rng.standard_normal(len(U))
+    return pd.DataFrame({"a": U[:, 0], "b": U[:, 1], "y": y, "status": "ok"})
+
+
+def test_the_white_noise_is_taken_out_of_the_mean_response_sd():
+    from calibrate.adaptive import _fit, _Models
+
+    H = _level_set_runs(n_near=30, n_far=10, noise=0.5)
+    U = H[["a", "b"]].to_numpy()
+    gp = _fit(U, H["y"].to_numpy(), 0)
+    assert gp.noise_var_ == pytest.approx(0.25, rel=0.6)        # the noise put in: sd 0.5
+    m = _Models([gp], np.array([12.5]), np.zeros((4, 1)))
+    mu, sd = m.mean_sd(U[:5])
+    mu_l, sd_l = m.mean_sd(U[:5], latent=True)
+    assert np.array_equal(mu, mu_l)
+    assert np.allclose(sd_l ** 2, sd ** 2 - gp.noise_var_)
+    assert np.all(sd_l < 0.5 * sd)          # where the runs are, the mean is known well
+
+
+@pytest.mark.parametrize("seed", [5, 6, 7])
+def test_the_expected_compromise_chooses_where_the_runs_pin_the_target_down(seed):
+    """Every point of the line x0 = 0.5 meets the target on the models' means; the expected
+    worst error prefers the part the runs cover, and so the models' uncertainty there is
+    smaller than at the compromise of the means, which need not look at it."""
+    from calibrate.adaptive import _candidates, _compromise, _draws
+
+    H = _level_set_runs(seed=seed)
+    lo, hi, t = np.zeros(2), np.ones(2), np.array([12.5])
+    rng_design, z = _draws(0, 1)
+    cands = _candidates(2, rng_design)
+    chosen = {}
+    for comp in ("expected", "mean"):
+        _, _, _, models, _, u = _compromise(H, ["a", "b"], lo, hi, ["y"], t, z, 0, cands, comp)
+        mu, sd = models.mean_sd(u[None, :], latent=True)
+        chosen[comp] = (u, float(mu[0, 0]), float(sd[0, 0]), models)
+    u, mu, sd, models = chosen["expected"]
+    assert abs(mu - 12.5) / 12.5 < 0.01
+    assert u[1] < 0.5                                   # among the runs, not beyond them
+    assert sd <= chosen["mean"][2] + 1e-12
+    # what each minimises: the expected one has the smaller expected error, the other the
+    # smaller error of the means
+    um = chosen["mean"][0]
+    assert models.expected_f(u[None])[0] <= models.expected_f(um[None])[0] + 1e-12
+    assert models.f(um[None])[0] <= models.f(u[None])[0] + 1e-12
