@@ -72,11 +72,16 @@ def parse(ctx, raw) -> AdaptiveStage | None:
 
 def describe(study, st) -> str:
     init = st.initial if st.initial is not None else "2 x factors + 2"
-    how = ("expected over the models' uncertainty" if st.compromise == "expected"
-           else "of the predicted means")
     return (f"Gaussian processes choose the runs on {', '.join(st.factors)}: {init} "
-            f"space-filling, then rounds of {st.batch}, at most {st.max_runs}; the compromise "
-            f"minimises the worst relative error {how}")
+            f"space-filling, then rounds of {st.batch}, at most {st.max_runs}; the compromise: "
+            f"{_compromise_words(st.compromise)}")
+
+
+def _compromise_words(compromise: str) -> str:
+    """What the compromise minimises, in the words of the report."""
+    return ("the smallest worst relative error expected over the models' uncertainty of the "
+            "mean responses" if compromise == "expected"
+            else "the smallest worst relative error of the predicted means")
 
 
 def planned_runs(study, st) -> int | str:
@@ -168,11 +173,7 @@ def report_section(study, out, tmp):
         + ("the models' compromise met every target within "
            f"{study.stages.adaptive.tolerance_pct:g} % with a small enough uncertainty"
            if res.stopped == "converged" else f"at max_runs = {study.stages.adaptive.max_runs}")
-        + ". Predicted compromise ("
-        + ("the smallest worst relative error expected over the models' uncertainty of the "
-           "mean responses" if res.compromise == "expected"
-           else "the smallest worst relative error of the predicted means")
-        + "): " + ", ".join(f"{f} = {v:.4g}" for f, v in res.chosen.items())
+        + f". Predicted compromise ({_compromise_words(res.compromise)}): " + ", ".join(f"{f} = {v:.4g}" for f, v in res.chosen.items())
         + "; predicted there: " + ", ".join(f"{r} {m:.4g} +/- {sd:.2g}"
                                             for r, (m, sd) in res.predicted.items()) + "."])
     cols = ["run", "round"] + fs + list(res.targets) + ["seed", "status"]
