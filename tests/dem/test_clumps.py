@@ -231,11 +231,12 @@ def test_clump_dropped_on_its_tip_turns_the_right_way():
     assert w[1] < -1.0 and abs(w[0]) < 1e-6 * abs(w[1]) and abs(w[2]) < 1e-6 * abs(w[1])
 
 
-def _seed_impact(fraction, on_wall):
-    """Rebound / impact speed of Study B's five-sphere seed (SPEC: 9.04 x 4.66 x 4.06 mm,
-    G = 9 MPa, e = 0.4) dropped flat on plexiglass at 1.5 m/s, or hitting a second seed end
-    on, at a step of `fraction` of the Rayleigh time of its smallest member."""
-    t = SeedTemplate.ellipsoid(9.04e-3, 4.66e-3, 4.06e-3, 5)
+def _seed_impact(fraction, on_wall, n_spheres=5):
+    """(rebound / impact speed, steps in contact) of Study B's seed (SPEC: 9.04 x 4.66 x
+    4.06 mm, G = 9 MPa, e = 0.4; five spheres unless told) dropped flat on plexiglass at
+    1.5 m/s, or hitting a second seed end on, at a step of `fraction` of the Rayleigh time of
+    its smallest member."""
+    t = SeedTemplate.ellipsoid(9.04e-3, 4.66e-3, 4.06e-3, n_spheres)
     sim = dem.Simulation(gravity=(0, 0, 0), threads=1)
     s = sim.add_material("seed", density=979.3, shear_modulus=9e6, poisson=0.3)
     w = sim.add_material("plexiglass", density=1180.0, shear_modulus=1.77e8, poisson=0.499)
