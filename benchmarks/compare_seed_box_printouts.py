@@ -6,12 +6,13 @@ less than the run-to-run spread.  `seed_box_stop.py` prints one row per run; thi
 rows of two groups of printouts (A, the reference, and B, the change), and prints for each
 (X7, X8) both groups' mean and sd of the repose and accumulation angles, the difference B - A
 with its standard error, Welch's p, the difference over one run's sd (the reference's, and
-the two groups' pooled), a paired t-test over the seeds both groups ran, and the steps and engine seconds
-each group took.
+the two groups' pooled), a paired t-test over the seeds both groups ran, and the steps and
+engine seconds each group took; last, the paired t-test over every (point, seed) both groups
+ran (a shift that goes the same way at every point).
 
     .venv/bin/python benchmarks/compare_seed_box_printouts.py \\
         --a docs/validation/seed_box_stop/f0.8_*_seed*.txt \\
-        --b docs/validation/seed_box_2sphere/*.txt
+        --b docs/validation/seed_box_stop/n2_seeds*.txt
 """
 from __future__ import annotations
 
@@ -99,6 +100,13 @@ def compare(rows_a, rows_b) -> list[str]:
                          + (f"{np.nanmin(st):,.0f}-{np.nanmax(st):,.0f}, engine s "
                             f"{np.nanmin(en):,.0f}-{np.nanmax(en):,.0f} (median {np.nanmedian(en):,.0f})"
                             if np.isfinite(st).any() else "not printed"))
+    for key in ("repose", "accumulation"):
+        dd = np.array([b[p][s][key] - a[p][s][key] for p in sorted(set(a) & set(b))
+                       for s in sorted(set(a[p]) & set(b[p]))])
+        if len(dd) >= 3:
+            lines.append(f"over every point, paired by seed: {key} B - A {dd.mean():+.2f} +/- "
+                         f"{dd.std(ddof=1) / math.sqrt(len(dd)):.2f} over {len(dd)} runs, p = "
+                         f"{stats.ttest_1samp(dd, 0.0).pvalue:.2g}")
     only = sorted(set(a) ^ set(b))
     if only:
         lines.append(f"points in one group only (not compared): {only}")

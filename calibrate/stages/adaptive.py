@@ -173,7 +173,8 @@ def report_section(study, out, tmp):
         + ("the models' compromise met every target within "
            f"{study.stages.adaptive.tolerance_pct:g} % with a small enough uncertainty"
            if res.stopped == "converged" else f"at max_runs = {study.stages.adaptive.max_runs}")
-        + f". Predicted compromise ({_compromise_words(res.compromise)}): " + ", ".join(f"{f} = {v:.4g}" for f, v in res.chosen.items())
+        + f". Predicted compromise ({_compromise_words(res.compromise)}): "
+        + ", ".join(f"{f} = {v:.4g}" for f, v in res.chosen.items())
         + "; predicted there: " + ", ".join(f"{r} {m:.4g} +/- {sd:.2g}"
                                             for r, (m, sd) in res.predicted.items()) + "."])
     cols = ["run", "round"] + fs + list(res.targets) + ["seed", "status"]
