@@ -25,7 +25,7 @@ import numpy as np  # noqa: E402
 from numba import njit  # noqa: E402
 
 import dem  # noqa: E402
-from dem.kernels import contact_loops, neighbours  # noqa: E402
+from dem.kernels import neighbours  # noqa: E402
 from dem.labtests import SeedBox  # noqa: E402
 
 
@@ -107,7 +107,7 @@ def main(argv=None):
     ms_hist, _ = timed(neighbours.carry_history, start, nbr, hist, start, nbr, np.zeros_like(hist))
     ms_wall, (wstart, _) = timed(neighbours.build_wall_list, pos, rad, skin, sim._etype,
                                  sim._eparam, sim._ewall, sim._wstate)
-    ms_split, _ = timed(contact_loops._work_chunks, pos, rad, start, nbr, wstart, a.threads)
+    ms_split, _ = timed(neighbours.work_chunks, pos, rad, start, nbr, wstart, a.threads)
     size, lo, dims = neighbours._grid(pos, 2.0 * rmax + skin)
     ms_grid, _ = timed(neighbours._grid, pos, 2.0 * rmax + skin)
     ms_bin, (cell, cstart, order) = timed(neighbours._bin, pos, size, lo, dims)

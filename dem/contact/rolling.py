@@ -39,7 +39,7 @@ def constant_torque(hroll, k, nx, ny, nz, wix, wiy, wiz, wjx, wjy, wjz, ai, aj, 
     tau_i = -mu_r F_n R_i w_i / |w_i|, R_i the distance from i's centre of mass (a clump's
     for a member sphere) to the contact point; likewise for j with its own angular velocity.
     Returned as the magnitudes mu_r F_n R_i and mu_r F_n R_j: the integrator applies the sum
-    over a body's contacts against its rotation (kernels/contact_loops.py `_spin_kick`,
+    over a body's contacts against its rotation (kernels/integrate.py `_spin_kick`,
     kernels/bodies.py `_roll_resist`), so that within a half step it can at most stop the
     rotation, never reverse it.  The law is set-valued at w = 0, as Coulomb friction is at
     zero slip: applied explicitly with the direction w_i / |w_i| of the last force

@@ -26,10 +26,11 @@ from dem.contact.tangential import history as tangential_law  # slot: tangential
 from dem.contact.rolling import cdt as rolling_law  # slot: rolling
 from dem.kernels.bodies import body_aos, body_chunks, body_soa, body_update
 from dem.kernels.bonds import bond_forces
-from dem.kernels.neighbours import balanced_chunks, build_pair_list, build_wall_list, carry_history
+from dem.kernels.integrate import _spin_kick, kick_drift
+from dem.kernels.neighbours import build_pair_list, build_wall_list, carry_history, work_chunks
 from dem.kernels.walls import (WALL_ACTIVE, WALL_ANCHOR, WALL_ANGLE, WALL_DISP, WALL_OMEGA,
-                               WALL_ROT, WALL_ROTATED, WALL_VEL, closest_point,
-                               rotate_to_world, to_wall_frame)
+                               WALL_VEL, WALL_ROTATED, closest_point_called, rotate_to_world,
+                               to_wall_frame, update_walls, wall_shift)
 
 # columns of the per-pair-of-materials table
 E_EFF, G_EFF, BETA, MU, MU_R, DAMP_N, DAMP_T, ETA_R, L_R = 0, 1, 2, 3, 4, 5, 6, 7, 8
@@ -54,25 +55,6 @@ def _lever(roff, i, a, ux, uy, uz):
     oy += a * uy
     oz += a * uz
     return math.sqrt(ox * ox + oy * oy + oz * oz)
-
-
-@njit(inline="always")
-def _spin_kick(wx, wy, wz, tx, ty, tz, mroll, ii):
-    """Half kick of a sphere's spin: by the torque (tx, ty, tz), then by the type-A rolling
-    resistance of magnitude mroll (N m, the sum over its contacts), ii = (dt / 2) / I.  The
-    resistance opposes the spin it finds and can at most stop it within the half step: the
-    Coulomb-type law applied implicitly (see dem/contact/rolling.py, constant_torque)."""
-    wx += tx * ii
-    wy += ty * ii
-    wz += tz * ii
-    if mroll > 0.0:
-        w = math.sqrt(wx * wx + wy * wy + wz * wz)
-        d = mroll * ii
-        s = 1.0 - d / w if w > d else 0.0
-        wx *= s
-        wy *= s
-        wz *= s
-    return wx, wy, wz
 
 
 @njit(cache=True, error_model="numpy", parallel=True)
@@ -259,7 +241,7 @@ def particle_update(mode, pos, vel, omg, rad, mass, inertia, mat, force, torque,
                 if wstate[w, WALL_ACTIVE] == 0.0:
                     continue
                 px, py, pz = to_wall_frame(wstate, w, pos[i, 0], pos[i, 1], pos[i, 2])
-                qx, qy, qz, nx, ny, nz, dist, edge = closest_point(etype[e], eparam[e],
+                qx, qy, qz, nx, ny, nz, dist, edge = closest_point_called(etype[e], eparam[e],
                                                                    px, py, pz)
                 if dist >= ri or ncand >= cand.shape[1]:
                     continue
@@ -438,116 +420,6 @@ def particle_update(mode, pos, vel, omg, rad, mass, inertia, mat, force, torque,
         maxdisp[c] = dmax2
 
 
-@njit(cache=True, error_model="numpy", parallel=True)
-def kick_drift(pos, vel, omg, mass, inertia, force, torque, rollm, dt, pchunks, pos_build,
-               maxdisp, body):
-    """First half kick and drift of a step (only at the start of a run() call); clump
-    members are moved by bodies.body_update."""
-    h = 0.5 * dt
-    for c in prange(pchunks.shape[0] - 1):
-        dmax2 = 0.0
-        for i in range(pchunks[c], pchunks[c + 1]):
-            if body[i] >= 0:
-                continue
-            im = h / mass[i]
-            ii = h / inertia[i]
-            omg[i, 0], omg[i, 1], omg[i, 2] = _spin_kick(omg[i, 0], omg[i, 1], omg[i, 2],
-                                                         torque[i, 0], torque[i, 1],
-                                                         torque[i, 2], rollm[i], ii)
-            for d in range(3):
-                vel[i, d] += force[i, d] * im
-                pos[i, d] += dt * vel[i, d]
-            ex = pos[i, 0] - pos_build[i, 0]
-            ey = pos[i, 1] - pos_build[i, 1]
-            ez = pos[i, 2] - pos_build[i, 2]
-            d2 = ex * ex + ey * ey + ez * ez
-            if d2 > dmax2:
-                dmax2 = d2
-        maxdisp[c] = dmax2
-
-
-@njit(cache=True, error_model="numpy")
-def update_walls(t, dt, wstate, vel_t, vel_v, nseg, remove_t, axis_dir, omega):
-    """Move walls from t to t + dt: piecewise-constant velocity, rotation, removal."""
-    tm = t + 0.5 * dt
-    for w in range(wstate.shape[0]):
-        s = 0
-        for k in range(nseg[w]):
-            if vel_t[w, k] <= tm:
-                s = k
-        vx, vy, vz = 0.0, 0.0, 0.0
-        if nseg[w] > 0 and vel_t[w, 0] <= tm:
-            vx, vy, vz = vel_v[w, s, 0], vel_v[w, s, 1], vel_v[w, s, 2]
-        wstate[w, WALL_VEL] = vx
-        wstate[w, WALL_VEL + 1] = vy
-        wstate[w, WALL_VEL + 2] = vz
-        wstate[w, WALL_DISP] += vx * dt
-        wstate[w, WALL_DISP + 1] += vy * dt
-        wstate[w, WALL_DISP + 2] += vz * dt
-        wstate[w, WALL_ACTIVE] = 1.0 if t + dt < remove_t[w] else 0.0
-        if omega[w] != 0.0:
-            theta = wstate[w, WALL_ANGLE] + omega[w] * dt
-            wstate[w, WALL_ANGLE] = theta
-            ux, uy, uz = axis_dir[w, 0], axis_dir[w, 1], axis_dir[w, 2]
-            cs = math.cos(theta)
-            sn = math.sin(theta)
-            oc = 1.0 - cs
-            # Rodrigues' rotation matrix, row-major
-            wstate[w, WALL_ROT] = cs + ux * ux * oc
-            wstate[w, WALL_ROT + 1] = ux * uy * oc - uz * sn
-            wstate[w, WALL_ROT + 2] = ux * uz * oc + uy * sn
-            wstate[w, WALL_ROT + 3] = uy * ux * oc + uz * sn
-            wstate[w, WALL_ROT + 4] = cs + uy * uy * oc
-            wstate[w, WALL_ROT + 5] = uy * uz * oc - ux * sn
-            wstate[w, WALL_ROT + 6] = uz * ux * oc - uy * sn
-            wstate[w, WALL_ROT + 7] = uz * uy * oc + ux * sn
-            wstate[w, WALL_ROT + 8] = cs + uz * uz * oc
-            wstate[w, WALL_OMEGA] = omega[w] * ux
-            wstate[w, WALL_OMEGA + 1] = omega[w] * uy
-            wstate[w, WALL_OMEGA + 2] = omega[w] * uz
-            wstate[w, WALL_ROTATED] = 1.0
-
-
-@njit(cache=True, error_model="numpy")
-def _wall_shift(wstate, wbuild, extent):
-    """Largest displacement of any wall surface point since the last list build (m)."""
-    m = 0.0
-    for w in range(wstate.shape[0]):
-        dx = wstate[w, WALL_DISP] - wbuild[w, 0]
-        dy = wstate[w, WALL_DISP + 1] - wbuild[w, 1]
-        dz = wstate[w, WALL_DISP + 2] - wbuild[w, 2]
-        turn = abs(wstate[w, WALL_ANGLE] - wbuild[w, 3])
-        d = math.sqrt(dx * dx + dy * dy + dz * dz) + turn * extent[w]
-        if d > m:
-            m = d
-    return m
-
-
-@njit(cache=True, error_model="numpy")
-def _work_chunks(pos, rad, start, nbr, wstart, nchunks):
-    """Particle boundaries giving each thread about the same work, one partition for the
-    pair loop, the per-particle pass and the clump update, so that each thread reads the
-    loads and positions that it wrote itself (in its own core's cache): a list entry costs
-    1, a touching pair 3 more (the dense bottom of a bed would otherwise load one thread), a
-    particle 1 and a wall candidate 4."""
-    n = start.shape[0] - 1
-    nwl = wstart.shape[0] - 1
-    cum = np.empty(n + 1, np.int64)
-    cum[0] = 0
-    for i in range(n):
-        w = start[i + 1] - start[i] + 1
-        if i < nwl:
-            w += 4 * (wstart[i + 1] - wstart[i])
-        for k in range(start[i], start[i + 1]):
-            j = nbr[k]
-            d2 = ((pos[i, 0] - pos[j, 0]) ** 2 + (pos[i, 1] - pos[j, 1]) ** 2
-                  + (pos[i, 2] - pos[j, 2]) ** 2)
-            if d2 < (rad[i] + rad[j]) ** 2:
-                w += 3
-        cum[i + 1] = cum[i] + w
-    return balanced_chunks(cum, nchunks)
-
-
 @njit(cache=True, error_model="numpy")
 def advance(nsteps, t, dt, forces_valid, gravity, skin, pos, vel, omg, rad, mass, inertia,
             mat, force, torque, rollm, table, start, nbr, hist, hroll, pos_build, etype, eparam,
@@ -584,7 +456,7 @@ def advance(nsteps, t, dt, forces_valid, gravity, skin, pos, vel, omg, rad, mass
                                      broll, nthreads)
     cand = np.zeros((nthreads, 4 * MAX_WALL_CONTACTS, 3), np.int64)
     cand_f = np.zeros((nthreads, 4 * MAX_WALL_CONTACTS, 7))
-    chunks = _work_chunks(pos, rad, start, nbr, wstart, nthreads)
+    chunks = work_chunks(pos, rad, start, nbr, wstart, nthreads)
     bchunks = body_chunks(brange, chunks)
     cidx = np.empty(nbr.shape[0], np.int32)
     crow = np.empty(nbr.shape[0], np.int32)
@@ -605,7 +477,7 @@ def advance(nsteps, t, dt, forces_valid, gravity, skin, pos, vel, omg, rad, mass
             update_walls(t, dt, wstate, wvel_t, wvel_v, wnseg, wremove, waxis, womega)
             t += dt
         dmax = math.sqrt(max(maxdisp.max(), bmaxdisp.max()))
-        wshift = _wall_shift(wstate, wbuild, wextent) if nw > 0 else 0.0
+        wshift = wall_shift(wstate, wbuild, wextent) if nw > 0 else 0.0
         if step < 0 or max(2.0 * dmax, dmax + wshift) > skin:
             new_start, new_nbr = build_pair_list(pos, rad, skin, rmax, body)
             new_hist = np.zeros((new_nbr.shape[0], 3))
@@ -624,7 +496,7 @@ def advance(nsteps, t, dt, forces_valid, gravity, skin, pos, vel, omg, rad, mass
                 wbuild[w, 3] = wstate[w, WALL_ANGLE]
             maxdisp[:] = 0.0
             bmaxdisp[:] = 0.0
-            chunks = _work_chunks(pos, rad, start, nbr, wstart, nthreads)
+            chunks = work_chunks(pos, rad, start, nbr, wstart, nthreads)
             bchunks = body_chunks(brange, chunks)
             cidx = np.empty(nbr.shape[0], np.int32)
             crow = np.empty(nbr.shape[0], np.int32)

@@ -12,7 +12,7 @@ the number of threads.
 import numpy as np
 from numba import njit, prange
 
-from dem.kernels.walls import WALL_ACTIVE, closest_point, element_boxes, to_wall_frame
+from dem.kernels.walls import WALL_ACTIVE, closest_point_called, element_boxes, to_wall_frame
 
 MAX_CELLS = 1 << 22
 
@@ -282,7 +282,7 @@ def _scan_walls(pos, rad, skin, etype, eparam, ewall, wstate, box, hits, nhit):
             if (px < box[e, 0] - cut or px > box[e, 3] + cut or py < box[e, 1] - cut
                     or py > box[e, 4] + cut or pz < box[e, 2] - cut or pz > box[e, 5] + cut):
                 continue
-            r = closest_point(etype[e], eparam[e], px, py, pz)
+            r = closest_point_called(etype[e], eparam[e], px, py, pz)
             if r[6] < cut:
                 if k < cap:
                     hits[i, k] = e
@@ -315,3 +315,28 @@ def build_wall_list(pos, rad, skin, etype, eparam, ewall, wstate):
         for k in range(nhit[i]):
             elems[a + k] = hits[i, k]
     return start, elems
+
+
+@njit(cache=True, error_model="numpy")
+def work_chunks(pos, rad, start, nbr, wstart, nchunks):
+    """Particle boundaries giving each thread about the same work, one partition for the
+    pair loop, the per-particle pass and the clump update, so that each thread reads the
+    loads and positions that it wrote itself (in its own core's cache): a list entry costs
+    1, a touching pair 3 more (the dense bottom of a bed would otherwise load one thread), a
+    particle 1 and a wall candidate 4."""
+    n = start.shape[0] - 1
+    nwl = wstart.shape[0] - 1
+    cum = np.empty(n + 1, np.int64)
+    cum[0] = 0
+    for i in range(n):
+        w = start[i + 1] - start[i] + 1
+        if i < nwl:
+            w += 4 * (wstart[i + 1] - wstart[i])
+        for k in range(start[i], start[i + 1]):
+            j = nbr[k]
+            d2 = ((pos[i, 0] - pos[j, 0]) ** 2 + (pos[i, 1] - pos[j, 1]) ** 2
+                  + (pos[i, 2] - pos[j, 2]) ** 2)
+            if d2 < (rad[i] + rad[j]) ** 2:
+                w += 3
+        cum[i + 1] = cum[i] + w
+    return balanced_chunks(cum, nchunks)

@@ -196,6 +196,15 @@ def closest_point(etype, p, px, py, pz):
 
 
 @njit(cache=True, error_model="numpy")
+def closest_point_called(etype, p, px, py, pz):
+    """closest_point, compiled once as a function of its own and called, not inlined: the
+    whole geometry of every element type inlined into a parallel loop's body made Numba's
+    parfor passes take about 14 s for each kernel that holds it, in every combination of
+    contact laws (`tests/dem/test_walls.py` checks that both give the same bits)."""
+    return closest_point(etype, p, px, py, pz)
+
+
+@njit(cache=True, error_model="numpy")
 def element_boxes(etype, eparam):
     """Axis-aligned bounding box (ne, 6: lo xyz, hi xyz) of every element in its wall's
     reference frame (infinite for a plane): the wall list tests a particle against the box
@@ -275,3 +284,60 @@ def wall_overlaps(pos, rad, etype, eparam, ewall, wstate):
                 over[i] = o
                 which[i] = e
     return over, which
+
+
+@njit(cache=True, error_model="numpy")
+def update_walls(t, dt, wstate, vel_t, vel_v, nseg, remove_t, axis_dir, omega):
+    """Move walls from t to t + dt: piecewise-constant velocity, rotation, removal."""
+    tm = t + 0.5 * dt
+    for w in range(wstate.shape[0]):
+        s = 0
+        for k in range(nseg[w]):
+            if vel_t[w, k] <= tm:
+                s = k
+        vx, vy, vz = 0.0, 0.0, 0.0
+        if nseg[w] > 0 and vel_t[w, 0] <= tm:
+            vx, vy, vz = vel_v[w, s, 0], vel_v[w, s, 1], vel_v[w, s, 2]
+        wstate[w, WALL_VEL] = vx
+        wstate[w, WALL_VEL + 1] = vy
+        wstate[w, WALL_VEL + 2] = vz
+        wstate[w, WALL_DISP] += vx * dt
+        wstate[w, WALL_DISP + 1] += vy * dt
+        wstate[w, WALL_DISP + 2] += vz * dt
+        wstate[w, WALL_ACTIVE] = 1.0 if t + dt < remove_t[w] else 0.0
+        if omega[w] != 0.0:
+            theta = wstate[w, WALL_ANGLE] + omega[w] * dt
+            wstate[w, WALL_ANGLE] = theta
+            ux, uy, uz = axis_dir[w, 0], axis_dir[w, 1], axis_dir[w, 2]
+            cs = math.cos(theta)
+            sn = math.sin(theta)
+            oc = 1.0 - cs
+            # Rodrigues' rotation matrix, row-major
+            wstate[w, WALL_ROT] = cs + ux * ux * oc
+            wstate[w, WALL_ROT + 1] = ux * uy * oc - uz * sn
+            wstate[w, WALL_ROT + 2] = ux * uz * oc + uy * sn
+            wstate[w, WALL_ROT + 3] = uy * ux * oc + uz * sn
+            wstate[w, WALL_ROT + 4] = cs + uy * uy * oc
+            wstate[w, WALL_ROT + 5] = uy * uz * oc - ux * sn
+            wstate[w, WALL_ROT + 6] = uz * ux * oc - uy * sn
+            wstate[w, WALL_ROT + 7] = uz * uy * oc + ux * sn
+            wstate[w, WALL_ROT + 8] = cs + uz * uz * oc
+            wstate[w, WALL_OMEGA] = omega[w] * ux
+            wstate[w, WALL_OMEGA + 1] = omega[w] * uy
+            wstate[w, WALL_OMEGA + 2] = omega[w] * uz
+            wstate[w, WALL_ROTATED] = 1.0
+
+
+@njit(cache=True, error_model="numpy")
+def wall_shift(wstate, wbuild, extent):
+    """Largest displacement of any wall surface point since the last list build (m)."""
+    m = 0.0
+    for w in range(wstate.shape[0]):
+        dx = wstate[w, WALL_DISP] - wbuild[w, 0]
+        dy = wstate[w, WALL_DISP + 1] - wbuild[w, 1]
+        dz = wstate[w, WALL_DISP + 2] - wbuild[w, 2]
+        turn = abs(wstate[w, WALL_ANGLE] - wbuild[w, 3])
+        d = math.sqrt(dx * dx + dy * dy + dz * dz) + turn * extent[w]
+        if d > m:
+            m = d
+    return m

@@ -180,6 +180,20 @@ def test_closest_point_matches_brute_force_sampling(name):
 
 
 @pytest.mark.parametrize("name", list(GEOMETRIES))
+def test_the_called_closest_point_gives_the_inlined_one_s_bits(name):
+    """The step and the wall list call closest_point_called (compiled once, not inlined: see
+    its docstring); it must return what closest_point returns, to the bit, for points near
+    and far, on faces, edges and rims."""
+    geo, k, etype = GEOMETRIES[name]
+    params = geo.elements()[k][1]
+    pts = np.random.default_rng(RNG_SEED + 1).uniform(-0.8, 0.8, size=(200, 3))
+    for p in pts:
+        a = kw.closest_point(etype, params, float(p[0]), float(p[1]), float(p[2]))
+        b = kw.closest_point_called(etype, params, float(p[0]), float(p[1]), float(p[2]))
+        assert struct.pack("7d?", *a) == struct.pack("7d?", *b), (name, p, a, b)
+
+
+@pytest.mark.parametrize("name", list(GEOMETRIES))
 def test_element_box_holds_the_element(name):
     """The wall list skips a particle outside an element's bounding box (inflated by its
     radius and the skin) without computing the closest point: the box must hold every point
