@@ -28,6 +28,8 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from dem.kernels.integrate import displacement2
+
 
 @njit(inline="always")
 def quat_to_matrix(q0, q1, q2, q3):
@@ -473,10 +475,7 @@ def _move_members(b, moved, brange, X, Y, Z, VX, VY, VZ, R, wx, wy, wz, rel, rof
             pos[i, 0] = X + rx
             pos[i, 1] = Y + ry
             pos[i, 2] = Z + rz
-            ex = pos[i, 0] - pos_build[i, 0]
-            ey = pos[i, 1] - pos_build[i, 1]
-            ez = pos[i, 2] - pos_build[i, 2]
-            d2 = ex * ex + ey * ey + ez * ez
+            d2 = displacement2(pos, pos_build, i)
             if d2 > dmax2:
                 dmax2 = d2
         vel[i, 0] = VX + wy * rz - wz * ry

@@ -26,7 +26,7 @@ from dem.contact.tangential import history as tangential_law  # slot: tangential
 from dem.contact.rolling import cdt as rolling_law  # slot: rolling
 from dem.kernels.bodies import body_aos, body_chunks, body_soa, body_update
 from dem.kernels.bonds import bond_forces
-from dem.kernels.integrate import _spin_kick, kick_drift
+from dem.kernels.integrate import _spin_kick, displacement2, kick_drift
 from dem.kernels.neighbours import build_pair_list, build_wall_list, carry_history, work_chunks
 from dem.kernels.walls import (WALL_ACTIVE, WALL_ANCHOR, WALL_ANGLE, WALL_DISP, WALL_OMEGA,
                                WALL_VEL, WALL_ROTATED, closest_point_called, rotate_to_world,
@@ -410,10 +410,7 @@ def particle_update(mode, pos, vel, omg, rad, mass, inertia, mat, force, torque,
             pos[i, 0] += dt * vel[i, 0]
             pos[i, 1] += dt * vel[i, 1]
             pos[i, 2] += dt * vel[i, 2]
-            ex = pos[i, 0] - pos_build[i, 0]
-            ey = pos[i, 1] - pos_build[i, 1]
-            ez = pos[i, 2] - pos_build[i, 2]
-            d2 = ex * ex + ey * ey + ez * ez
+            d2 = displacement2(pos, pos_build, i)
             if d2 > dmax2:
                 dmax2 = d2
         counts[c, 1] = nwall

@@ -7,6 +7,15 @@ from numba import njit, prange
 
 
 @njit(inline="always")
+def displacement2(pos, pos_build, i):
+    """Squared displacement (m^2) of particle i since the last list build."""
+    ex = pos[i, 0] - pos_build[i, 0]
+    ey = pos[i, 1] - pos_build[i, 1]
+    ez = pos[i, 2] - pos_build[i, 2]
+    return ex * ex + ey * ey + ez * ez
+
+
+@njit(inline="always")
 def _spin_kick(wx, wy, wz, tx, ty, tz, mroll, ii):
     """Half kick of a sphere's spin: by the torque (tx, ty, tz), then by the type-A rolling
     resistance of magnitude mroll (N m, the sum over its contacts), ii = (dt / 2) / I.  The
@@ -44,10 +53,7 @@ def kick_drift(pos, vel, omg, mass, inertia, force, torque, rollm, dt, pchunks, 
             for d in range(3):
                 vel[i, d] += force[i, d] * im
                 pos[i, d] += dt * vel[i, d]
-            ex = pos[i, 0] - pos_build[i, 0]
-            ey = pos[i, 1] - pos_build[i, 1]
-            ez = pos[i, 2] - pos_build[i, 2]
-            d2 = ex * ex + ey * ey + ez * ez
+            d2 = displacement2(pos, pos_build, i)
             if d2 > dmax2:
                 dmax2 = d2
         maxdisp[c] = dmax2
