@@ -52,7 +52,8 @@ tangential, rolling = sys.argv[1].split(",")
 sim = dem.Simulation(gravity=(0, 0, -9.81),
                      contact_model=dem.ContactModel(tangential=tangential, rolling=rolling))
 m = sim.add_material("m", density=1000.0, shear_modulus=1e7, poisson=0.3)
-sim.set_interaction(m, m, restitution=0.5, friction=0.3, rolling_friction=0.1)
+sim.set_interaction(m, m, restitution=0.5, friction=0.3, rolling_friction=0.1,
+                    rolling_lever=0.35e-3)     # read by constant_torque_fixed only
 sim.add_spheres(m, positions=dem.factory.random_in_cylinder(50, 1e-3, (0, 0), 0.01, 0.0, 0.02,
                                                              seed=1), radii=1e-3)
 sim.add_wall(dem.Plane(point=(0, 0, 0), normal=(0, 0, 1)), m)

@@ -1,4 +1,6 @@
-"""Composition of contact laws from named slots, one compiled kernel per combination.
+"""Composition of contact laws from named slots, one compiled kernel per combination of law
+functions (names that differ only in a run-time setting share one: the type-A rolling levers,
+which the kernels read from the interaction table).
 
 ``ContactModel(normal="hertz", tangential="history", rolling="constant_torque")`` names one
 sub-law per slot (see :data:`dem.contact.SLOTS`).  :meth:`ContactModel.kernels` returns the
@@ -19,7 +21,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from dem._numba_setup import kernel_source_hash
-from dem.contact import ROLLING_NEEDS_HISTORY, SLOTS
+from dem.contact import ROLLING_LEVERS, ROLLING_NEEDS_HISTORY, SLOTS
 from dem.errors import DemInputError
 
 _TEMPLATE = Path(__file__).parent / "kernels" / "contact_loops.py"
@@ -57,6 +59,19 @@ class ContactModel:
     def needs_rolling_history(self) -> bool:
         return ROLLING_NEEDS_HISTORY[self.rolling]
 
+    @property
+    def rolling_lever(self) -> float:
+        """The lever this model's rolling law takes (dem.contact.rolling's LEVER_*, for
+        constant_torque_lever; LEVER_NONE for the others).  The kernels read it from the
+        interaction table, so the variants that differ in it share one compiled kernel."""
+        return ROLLING_LEVERS[self.rolling]
+
+    def _functions(self) -> tuple[str, str, str]:
+        """The law function of each slot: names that differ only in a run-time setting (the
+        levers of type A's variants) share it, and with it one compiled kernel."""
+        return tuple(SLOTS[slot][1][getattr(self, slot)] for slot in ("normal", "tangential",
+                                                                      "rolling"))
+
     def __str__(self) -> str:
         return f"normal={self.normal} tangential={self.tangential} rolling={self.rolling}"
 
@@ -64,16 +79,17 @@ class ContactModel:
         """(module name, source) of this combination's generated kernel module."""
         src = _TEMPLATE.read_text()
 
+        fn = dict(zip(("normal", "tangential", "rolling"), self._functions()))
+
         def slot_import(m):
             slot = m.group(4)
-            module, names = SLOTS[slot]
-            return f"from {module} import {names[getattr(self, slot)]} as {slot}_law  # slot: {slot}"
+            return f"from {SLOTS[slot][0]} import {fn[slot]} as {slot}_law  # slot: {slot}"
 
         new_src, count = _SLOT_LINE.subn(slot_import, src)
         if count != 3:
             raise RuntimeError(f"{_TEMPLATE} must hold exactly three '# slot:' import lines")
         digest = hashlib.sha1(new_src.encode()).hexdigest()[:10]
-        return f"seedcal_step_{self.normal}_{self.tangential}_{self.rolling}_{digest}", new_src
+        return f"seedcal_step_{'_'.join(fn.values())}_{digest}", new_src
 
     def compiled(self) -> bool:
         """Whether Numba's on-disk cache holds this combination's step kernel (a process
@@ -87,7 +103,7 @@ class ContactModel:
 
     def kernels(self):
         """The compiled step kernels (a module) for this combination."""
-        key = (self.normal, self.tangential, self.rolling)
+        key = self._functions()
         if key in _LOADED:
             return _LOADED[key]
         name, new_src = self._source()

@@ -75,16 +75,23 @@ def damping_ratio(restitution: float) -> float:
     return le / math.sqrt(le * le + math.pi * math.pi)
 
 
-def pair_table(materials: list[Material], interactions: dict[tuple[int, int], Interaction]) -> np.ndarray:
-    """(n, n, 9) table of [E*, G*, beta, mu, mu_r, damp_n, damp_t, eta_r, l_r] for every
-    ordered pair of materials (l_r: the fixed rolling lever, m); damp_n = -2 sqrt(5/6) beta sqrt(2 E*) and damp_t = -2 sqrt(5/6) beta sqrt(8 G*)
+# columns of the table of pair_table, as the kernels read them
+E_EFF, G_EFF, BETA, MU, MU_R, DAMP_N, DAMP_T, ETA_R, L_R, LEVER = range(10)
+
+
+def pair_table(materials: list[Material], interactions: dict[tuple[int, int], Interaction],
+               lever: float = 0.0) -> np.ndarray:
+    """(n, n, 10) table of [E*, G*, beta, mu, mu_r, damp_n, damp_t, eta_r, l_r, lever] for
+    every ordered pair of materials (l_r: the fixed rolling lever, m; lever: which lever the
+    type-A rolling law takes, one of dem.contact.rolling's LEVER_*, the contact model's);
+    damp_n = -2 sqrt(5/6) beta sqrt(2 E*) and damp_t = -2 sqrt(5/6) beta sqrt(8 G*)
     are the damping factors of the normal and tangential laws.
 
     A pair that is never given an interaction keeps NaN: a contact between those materials
     is an error, caught before the run by :func:`missing_pairs`.
     """
     n = len(materials)
-    table = np.full((n, n, 9), np.nan)
+    table = np.full((n, n, 10), np.nan)
     for a in range(n):
         for b in range(n):
             inter = interactions.get((min(a, b), max(a, b)))
@@ -99,7 +106,7 @@ def pair_table(materials: list[Material], interactions: dict[tuple[int, int], In
             c = -2.0 * math.sqrt(5.0 / 6.0) * beta
             table[a, b] = (e_eff, g_eff, beta, inter.friction, inter.rolling_friction,
                            c * math.sqrt(2.0 * e_eff), c * math.sqrt(8.0 * g_eff),
-                           inter.rolling_damping, inter.rolling_lever)
+                           inter.rolling_damping, inter.rolling_lever, lever)
     return table
 
 

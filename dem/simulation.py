@@ -718,8 +718,8 @@ class Simulation:
         if missing:
             names = ", ".join(f"{self.materials[a].name}-{self.materials[b].name}" for a, b in missing)
             raise DemInputError(f"no interaction set for material pair(s) {names}: call set_interaction")
-        self._table = pair_table(self.materials, self.interactions)
         model = self.contact_model
+        self._table = pair_table(self.materials, self.interactions, model.rolling_lever)
         if model.rolling == "constant_torque_fixed":
             unset = [f"{self.materials[a].name}-{self.materials[b].name}" for a, b in sorted(pairs)
                      if self.interactions[(a, b)].rolling_friction > 0

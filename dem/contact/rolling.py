@@ -3,7 +3,8 @@
 Signature of every rolling law:
 
     law(hroll, k, nx, ny, nz, wix, wiy, wiz, wjx, wjy, wjz, ai, aj, si, sj, r_eff,
-        mu_r, eta_r, l_r, i_roll, fn_el, k_n, dt) -> (tix, tiy, tiz, tjx, tjy, tjz, m_i, m_j)
+        mu_r, eta_r, l_r, lever, i_roll, fn_el, k_n, dt)
+        -> (tix, tiy, tiz, tjx, tjy, tjz, m_i, m_j)
 
 hroll is a (M, 3) float64 array of accumulated rolling torque (N m, used by the spring
 model only) and k the row of this contact; w_i, w_j the angular velocities (rad/s) of i and
@@ -12,7 +13,8 @@ to the contact point (a free sphere's centre; a clump's centre of mass for a mem
 a multi-sphere seed is one particle); s_i, s_j the distances (m) from each sphere's own
 centre to the contact point (s_j = 0 for a wall); r_eff the effective radius (m); mu_r the rolling friction coefficient; eta_r the
 rolling viscous damping ratio and i_roll the equivalent rolling inertia (kg m^2, spring model
-only); l_r the interaction's fixed lever (m, the fixed-lever law only); fn_el the
+only); l_r the interaction's fixed lever (m) and lever which of the type-A levers to take
+(LEVER_*, :func:`constant_torque_lever` only); fn_el the
 elastic normal force (N) and k_n the normal tangent stiffness (N/m).  The torque on j is
 discarded for wall contacts.  m_i, m_j >= 0 (N m) are the magnitudes of a Coulomb-type
 rolling resistance that opposes each body's own rotation and that the integrator applies
@@ -26,14 +28,14 @@ from numba import njit
 
 @njit(cache=True, error_model="numpy", inline="always")
 def no_rolling(hroll, k, nx, ny, nz, wix, wiy, wiz, wjx, wjy, wjz, ai, aj, si, sj, r_eff,
-               mu_r, eta_r, l_r, i_roll, fn_el, k_n, dt):
+               mu_r, eta_r, l_r, lever, i_roll, fn_el, k_n, dt):
     """No rolling resistance."""
     return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
 
 
 @njit(cache=True, error_model="numpy", inline="always")
 def constant_torque(hroll, k, nx, ny, nz, wix, wiy, wiz, wjx, wjy, wjz, ai, aj, si, sj, r_eff,
-                    mu_r, eta_r, l_r, i_roll, fn_el, k_n, dt):
+                    mu_r, eta_r, l_r, lever, i_roll, fn_el, k_n, dt):
     """Type A, constant directional torque on each body (SPEC; the commercial package's form).
 
     tau_i = -mu_r F_n R_i w_i / |w_i|, R_i the distance from i's centre of mass (a clump's
@@ -52,44 +54,43 @@ def constant_torque(hroll, k, nx, ny, nz, wix, wiy, wiz, wjx, wjy, wjz, ai, aj, 
     return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, f * ai, f * aj
 
 
+# The levers of type A's variants (``lever`` of :func:`constant_torque_lever`); the simulation
+# writes the contact model's into the interaction table (column LEVER), so that the three
+# variants share one compiled kernel instead of compiling one each.  0: the law takes none.
+LEVER_NONE, LEVER_SPHERE, LEVER_EFFECTIVE, LEVER_FIXED = 0.0, 1.0, 2.0, 3.0
+
+
 @njit(cache=True, error_model="numpy", inline="always")
-def constant_torque_member(hroll, k, nx, ny, nz, wix, wiy, wiz, wjx, wjy, wjz, ai, aj, si, sj,
-                           r_eff, mu_r, eta_r, l_r, i_roll, fn_el, k_n, dt):
-    """Type A with the touching sphere's own lever: mu_r F_n s_i, s_i the distance from the
-    member sphere's centre to the contact point, whatever body it belongs to.  The torque
-    acts on the body, as in :func:`constant_torque`.  For a seed built of many small bonded
-    spheres (Study A's DEM seed: 0.35 mm elements) each element is a particle of its own, so
-    its lever is its radius; on a rigid clump of a few large spheres this keeps the lever at
-    the member's scale instead of the seed's."""
+def constant_torque_lever(hroll, k, nx, ny, nz, wix, wiy, wiz, wjx, wjy, wjz, ai, aj, si, sj,
+                          r_eff, mu_r, eta_r, l_r, lever, i_roll, fn_el, k_n, dt):
+    """Type A as :func:`constant_torque`, with another lever than the distance from the
+    body's centre of mass, applied against each body's own rotation in the same way:
+
+    * LEVER_SPHERE (``constant_torque_member``): mu_r F_n s_i, s_i the distance from the
+      touching sphere's own centre to the contact point, whatever body it belongs to.  For a
+      seed built of many small bonded spheres (Study A's DEM seed: 0.35 mm elements) each
+      element is a particle of its own, so its lever is its radius; on a rigid clump of a few
+      large spheres this keeps the lever at the member's scale instead of the seed's;
+    * LEVER_EFFECTIVE (``constant_torque_effective``): the contact's effective radius R* =
+      r_i r_j / (r_i + r_j) (r_i for a wall) as the lever of both bodies, the lever
+      LIGGGHTS' rolling laws (cdt, epsd) use;
+    * LEVER_FIXED (``constant_torque_fixed``): a lever of fixed length l_r (the
+      interaction's ``rolling_lever``) on both bodies.  Stands in for a seed model the rigid
+      clump replaces: Study A's DEM seed is 440 bonded spheres of 0.35 mm, each a particle
+      whose type-A lever is its own radius, so at every element contact the torque is
+      mu_r F_n x 0.35 mm whatever the seed's size; ``rolling_lever=0.35e-3`` gives a clump
+      that torque.
+    """
     f = mu_r * fn_el
-    return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, f * si, f * sj
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def constant_torque_effective(hroll, k, nx, ny, nz, wix, wiy, wiz, wjx, wjy, wjz, ai, aj, si,
-                              sj, r_eff, mu_r, eta_r, l_r, i_roll, fn_el, k_n, dt):
-    """Type A with the contact's effective radius as the lever of both bodies: mu_r F_n R*,
-    R* = r_i r_j / (r_i + r_j) (r_i for a wall), the lever LIGGGHTS' rolling laws (cdt,
-    epsd) use; applied against each body's own rotation as in :func:`constant_torque`."""
-    f = mu_r * fn_el * r_eff
-    return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, f, f
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def constant_torque_fixed(hroll, k, nx, ny, nz, wix, wiy, wiz, wjx, wjy, wjz, ai, aj, si, sj,
-                          r_eff, mu_r, eta_r, l_r, i_roll, fn_el, k_n, dt):
-    """Type A with a lever of fixed length l_r (the interaction's ``rolling_lever``) on both
-    bodies: mu_r F_n l_r.  Stands in for a seed model the rigid clump replaces: Study A's DEM
-    seed is 440 bonded spheres of 0.35 mm, each a particle whose type-A lever is its own
-    radius, so at every element contact the torque is mu_r F_n x 0.35 mm whatever the
-    seed's size; ``rolling_lever=0.35e-3`` gives a clump that torque."""
-    f = mu_r * fn_el * l_r
-    return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, f, f
+    if lever == LEVER_SPHERE:
+        return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, f * si, f * sj
+    g = f * (r_eff if lever == LEVER_EFFECTIVE else l_r)
+    return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, g, g
 
 
 @njit(cache=True, error_model="numpy", inline="always")
 def cdt(hroll, k, nx, ny, nz, wix, wiy, wiz, wjx, wjy, wjz, ai, aj, si, sj, r_eff,
-        mu_r, eta_r, l_r, i_roll, fn_el, k_n, dt):
+        mu_r, eta_r, l_r, lever, i_roll, fn_el, k_n, dt):
     """Constant directional torque on the relative rotation (LIGGGHTS ``rolling_friction cdt``).
 
     tau_i = -mu_r F_n R* w_r / |w_r|, w_r = w_i - w_j, with the part along the normal
@@ -113,7 +114,7 @@ def cdt(hroll, k, nx, ny, nz, wix, wiy, wiz, wjx, wjy, wjz, ai, aj, si, sj, r_ef
 
 @njit(cache=True, error_model="numpy", inline="always")
 def epsd(hroll, k, nx, ny, nz, wix, wiy, wiz, wjx, wjy, wjz, ai, aj, si, sj, r_eff,
-         mu_r, eta_r, l_r, i_roll, fn_el, k_n, dt):
+         mu_r, eta_r, l_r, lever, i_roll, fn_el, k_n, dt):
     """Type C, elastic-plastic spring-dashpot (Ai, Chen, Rotter, Ooi 2011, Powder Technol.
     206:269-282, model C).
 
@@ -162,9 +163,14 @@ def epsd(hroll, k, nx, ny, nz, wix, wiy, wiz, wjx, wjy, wjz, ai, aj, si, sj, r_e
 
 
 ROLLING_LAWS = {"none": "no_rolling", "constant_torque": "constant_torque",
-                "constant_torque_member": "constant_torque_member",
-                "constant_torque_effective": "constant_torque_effective",
-                "constant_torque_fixed": "constant_torque_fixed", "cdt": "cdt", "epsd": "epsd"}
+                "constant_torque_member": "constant_torque_lever",
+                "constant_torque_effective": "constant_torque_lever",
+                "constant_torque_fixed": "constant_torque_lever", "cdt": "cdt", "epsd": "epsd"}
+# the lever each name asks of constant_torque_lever (the other laws take none)
+ROLLING_LEVERS = {"none": LEVER_NONE, "constant_torque": LEVER_NONE,
+                  "constant_torque_member": LEVER_SPHERE,
+                  "constant_torque_effective": LEVER_EFFECTIVE,
+                  "constant_torque_fixed": LEVER_FIXED, "cdt": LEVER_NONE, "epsd": LEVER_NONE}
 ROLLING_NEEDS_HISTORY = {"none": False, "constant_torque": False,
                          "constant_torque_member": False, "constant_torque_effective": False,
                          "constant_torque_fixed": False, "cdt": False, "epsd": True}

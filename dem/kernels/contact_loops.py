@@ -31,9 +31,8 @@ from dem.kernels.neighbours import build_pair_list, build_wall_list, carry_histo
 from dem.kernels.walls import (WALL_ACTIVE, WALL_ANCHOR, WALL_ANGLE, WALL_DISP, WALL_OMEGA,
                                WALL_VEL, WALL_ROTATED, closest_point_called, rotate_to_world,
                                to_wall_frame, update_walls, wall_shift)
+from dem.materials import DAMP_N, DAMP_T, E_EFF, ETA_R, G_EFF, L_R, LEVER, MU, MU_R
 
-# columns of the per-pair-of-materials table
-E_EFF, G_EFF, BETA, MU, MU_R, DAMP_N, DAMP_T, ETA_R, L_R = 0, 1, 2, 3, 4, 5, 6, 7, 8
 MAX_WALL_CONTACTS = 8      # simultaneous wall contacts kept per particle (history slots)
 # Pair buffers are tracked in blocks of 2**BLOCK_SHIFT particles: a chunk marks the blocks it
 # wrote, and the per-particle pass reads (and zeroes) only those of the other chunks' buffers
@@ -152,7 +151,7 @@ def pair_forces(pos, vel, omg, rad, mass, mat, start, nbr, hist, hroll, chunks, 
             tix, tiy, tiz, tjx, tjy, tjz, mri, mrj = rolling_law(
                 hroll, k, nx, ny, nz, omg[i, 0], omg[i, 1], omg[i, 2], omg[j, 0], omg[j, 1],
                 omg[j, 2], li, lj, ai, aj, r_eff, table[mi, mj, MU_R], table[mi, mj, ETA_R],
-                table[mi, mj, L_R], i_roll, fn_el, kn, dt)
+                table[mi, mj, L_R], table[mi, mj, LEVER], i_roll, fn_el, kn, dt)
             fx = fn * nx + ftx
             fy = fn * ny + fty
             fz = fn * nz + ftz
@@ -340,7 +339,7 @@ def particle_update(mode, pos, vel, omg, rad, mass, inertia, mat, force, torque,
                     whroll2, row, nx, ny, nz, omg[i, 0], omg[i, 1], omg[i, 2], owx, owy, owz,
                     _lever(roff, i, dist, -nx, -ny, -nz), 0.0, dist, 0.0, ri,
                     table[pm, pw, MU_R], table[pm, pw, ETA_R], table[pm, pw, L_R],
-                    1.4 * mi * dist * dist, fn_el, kn, dt)
+                    table[pm, pw, LEVER], 1.4 * mi * dist * dist, fn_el, kn, dt)
                 cfx = fn * nx + ftx
                 cfy = fn * ny + fty
                 cfz = fn * nz + ftz

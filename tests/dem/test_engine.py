@@ -259,6 +259,23 @@ def test_bad_particles_and_walls():
         dem.Cylinder(radius=-1.0)
 
 
+def test_the_type_a_lever_variants_share_one_compiled_kernel():
+    """The member, effective and fixed variants of type A differ only in the lever, which
+    the kernels read from the interaction table: one kernel module for the three (one
+    compilation); SPEC's type A and every other law have their own.  That each takes its own
+    lever is checked in test_clumps.py."""
+    from dem.contact.rolling import LEVER_EFFECTIVE, LEVER_FIXED, LEVER_NONE, LEVER_SPHERE
+
+    names = ("constant_torque_member", "constant_torque_effective", "constant_torque_fixed")
+    models = [dem.ContactModel(rolling=r) for r in names]
+    assert len({id(m.kernels()) for m in models}) == 1
+    assert [m.rolling_lever for m in models] == [LEVER_SPHERE, LEVER_EFFECTIVE, LEVER_FIXED]
+    spec = dem.ContactModel(rolling="constant_torque")
+    assert spec.rolling_lever == LEVER_NONE
+    assert spec.kernels() is not models[0].kernels()
+    assert dem.ContactModel(rolling="cdt").kernels() is not spec.kernels()
+
+
 def test_state_getters_are_read_only_copies_and_the_setters_write():
     """``sim.positions[i] = x`` would change a copy and nothing else: the getters return
     read-only copies, so that raises; assigning the whole array changes the state."""
