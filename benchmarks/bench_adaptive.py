@@ -26,6 +26,9 @@ within 1 % and 2 % of every target (what a verification at the point can pass).
     .venv/bin/python benchmarks/bench_adaptive.py                  # 10 seeds, at most 10 runs
     .venv/bin/python benchmarks/bench_adaptive.py --seeds 3 --noise 0.5
     .venv/bin/python benchmarks/bench_adaptive.py --case one --seeds 20 --max-runs 16 --compromise expected,mean
+
+Each seed's line ends with why its sequence stopped (converged, max_runs or, with
+``--stop-unreachable``, unreachable).
 """
 from __future__ import annotations
 
@@ -126,6 +129,10 @@ def main(argv=None):
                     help="two responses of X7, X8 (default) or one response of A, B, C")
     ap.add_argument("--compromise", default="expected",
                     help="comma-separated: the adaptive method's compromise(s), expected and/or mean")
+    ap.add_argument("--stop-unreachable", action="store_true",
+                    help="the adaptive method also ends as out of reach when its models' 95 %% "
+                    "bands exclude the targets everywhere (a study's on_unreachable: stop); on "
+                    "these stand-ins, which reach their targets, it should never do so")
     args = ap.parse_args(argv)
     comps = [c.strip() for c in args.compromise.split(",") if c.strip()]
     if args.seeds < 1 or args.max_runs < 4 or args.batch < 1 or not args.noise >= 0:
@@ -150,7 +157,8 @@ def main(argv=None):
         for comp in comps:
             t0 = time.perf_counter()
             res = calibrate_adaptive(simulate, bounds, targets, max_runs=args.max_runs,
-                                     batch=args.batch, seed=seed, compromise=comp)
+                                     batch=args.batch, seed=seed, compromise=comp,
+                                     stop_unreachable=args.stop_unreachable)
             rows.append({"method": f"adaptive, compromise {comp} (<= {args.max_runs} runs, "
                          f"batch {args.batch})", "seed": seed, "runs": res.n_runs,
                          "worst_error_pct": err(res.chosen),

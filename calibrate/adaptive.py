@@ -22,7 +22,13 @@ lab targets in few runs:
    models' 95 % half-width there is within it too, after at least one round, or at
    ``max_runs``.  Models fitted to the space-filling start alone have not been run where they
    place the optimum: on Study A's cylinder lift the start's 8 runs gave a compromise
-   predicted within 3 % that re-ran 4.3 % off.
+   predicted within 3 % that re-ran 4.3 % off.  With ``stop_unreachable``, also the mirror
+   of that rule: when at no point of the box do the models' 95 % bands of the mean responses
+   reach every target within its tolerance (the tolerance of the reachability judgement,
+   below), after at least one round: the targets cannot be met together, and more runs
+   would only narrow the bands that already exclude them.  Each round logs the margin,
+   ``unreachable_margin``: the least, over the box, of the worst target's distance from its
+   band in tolerances (above 1: out of reach everywhere).
 
 The compromise (``compromise="expected"``, the default) is the point of the smallest worst
 relative error *expected over the models' uncertainty* of the mean responses: the mean over
@@ -38,8 +44,9 @@ The acquisition is written here: the libraries that have batch expected improvem
 (BoTorch, Ax) need PyTorch, a dependency of several GB for a few dozen lines; scikit-learn,
 already used, provides the models.
 
-Reachability (:mod:`calibrate.reachability`) is judged from the same models after every
-round, so a study learns early when the targets lie outside what the box gives.
+Reachability (:mod:`calibrate.reachability`) is judged from the final models; after every
+round the out-of-reach margin of item 3 is, so that with ``stop_unreachable`` a study learns
+early when the targets lie outside what the box gives.
 
 A run that fails (the simulator returns None: a DEM run that diverged, a seed box whose
 funnel arched) is recorded with ``status`` "failed" and is not data: the models are fitted to
@@ -72,8 +79,9 @@ class AdaptiveResult:
         the responses (NaN for a failed run), ``seed`` and ``status`` ("ok" or "failed").
     predicted : response -> (mean, sd) of the models at ``chosen``.
     rounds : one row per round: runs so far, the best predicted worst relative error (%),
-        its 95 % half-width, and whether the stopping rule held.
-    stopped : why the loop ended ("converged" or "max_runs").
+        its 95 % half-width, whether the stopping rule held, and the unreachable margin
+        (module doc, item 3).
+    stopped : why the loop ended ("converged", "unreachable" or "max_runs").
     reachability : :class:`calibrate.reachability.Reachability` from the final models.
     models : response -> the fitted ``GaussianProcessRegressor`` (inputs in the unit cube).
     compromise : what the compromise minimised ("expected" or "mean", module doc).
@@ -199,6 +207,29 @@ class _Models:
 FAILED = object()       # a run that failed, as the sequence records it
 
 
+def _unreachable_margin(models: _Models, t: np.ndarray, tol: np.ndarray,
+                        cand: np.ndarray) -> float:
+    """min over the box of max_i (|mu_i - t_i| - 1.96 sd_i) / tol_i, sd_i the sd of the
+    mean response (the white noise out): above 1, no point of the box has every target
+    within its tolerance of its 95 % band.  The minimum over the Sobol candidates, then over
+    clouds of points around the best of them, twice, each time closer (vectorised: one
+    prediction per pass, where L-BFGS-B from each would take hundreds)."""
+    def worst(U):
+        mu, sd = models.mean_sd(U, latent=True)
+        return np.max((np.abs(mu - t) - 1.96 * sd) / tol, axis=-1)
+
+    rng = np.random.default_rng(0)
+    U, v = cand, worst(cand)
+    radius = 1.0 / len(cand) ** (1.0 / cand.shape[1])     # about the candidates' spacing
+    for _ in range(2):
+        best = U[np.argsort(v)[:8]]
+        cloud = best[:, None, :] + radius * rng.uniform(-1.0, 1.0, (8, 64, cand.shape[1]))
+        U = np.vstack([best, np.clip(cloud.reshape(-1, cand.shape[1]), 0.0, 1.0)])
+        v = worst(U)
+        radius /= 4.0
+    return float(v.min())
+
+
 def _runs_here(U: np.ndarray, U_ok: np.ndarray, U_failed: np.ndarray) -> np.ndarray:
     """For each point of ``U``: is its nearest run one that is data (ties count as data)?  The
     nearest-neighbour guess of where runs fail; every point when none has failed."""
@@ -288,7 +319,8 @@ def calibrate_adaptive(simulate, bounds: dict[str, tuple[float, float]], targets
                        max_runs: int = 12, batch: int = 2, seed: int = 0,
                        initial: int | None = None, tolerance_pct: float = 3.0,
                        run_batch=None, history: pd.DataFrame | None = None,
-                       compromise: str = "expected") -> AdaptiveResult:
+                       compromise: str = "expected",
+                       stop_unreachable: bool = False) -> AdaptiveResult:
     """Calibrate ``simulate`` against ``targets`` in at most ``max_runs`` runs (module doc).
 
     simulate : ``simulate(params: dict, seed: int) -> dict`` of responses, or None for a run
@@ -308,6 +340,8 @@ def calibrate_adaptive(simulate, bounds: dict[str, tuple[float, float]], targets
     compromise : "expected" (default): the compromise minimises the worst relative error
         expected over the models' uncertainty of the mean responses; "mean": that of the
         predicted means (the choice before 2026-12-24; module doc).
+    stop_unreachable : stop as soon as the models' 95 % bands put every point of the box out
+        of reach of some target (module doc, item 3), after at least one round.
     """
     names = list(bounds)
     if not names:
@@ -337,6 +371,9 @@ def calibrate_adaptive(simulate, bounds: dict[str, tuple[float, float]], targets
     resp = list(tg)
     t = np.array([tg[r][0] for r in resp])
     tol = tolerance_pct / 100.0
+    # the reachability judgement's tolerances (the lab sd where it is larger than tol)
+    reach_tol = {r: max(tg[r][1] or 0.0, tol * abs(tg[r][0])) for r in resp}
+    tol_reach = np.array([reach_tol[r] for r in resp])
     ss = np.random.SeedSequence(int(seed))
     run_seeds = [int(c.generate_state(1)[0]) for c in ss.spawn(int(max_runs))]
     rng_design, z = _draws(seed, len(resp))
@@ -406,10 +443,15 @@ def calibrate_adaptive(simulate, bounds: dict[str, tuple[float, float]], targets
         err = np.abs(mu[0] - t) / np.abs(t)
         half = 1.96 * sd[0] / np.abs(t)
         ok = bool(np.all(err <= tol) and np.all(half <= tol)) and rnd >= 1
+        margin = _unreachable_margin(models, t, tol_reach, cand_sobol)
         log.append({"round": rnd, "runs": len(rows), "best_predicted_error_pct": 100 * float(err.max()),
-                    "half_width_pct": 100 * float(half.max()), "converged": ok})
+                    "half_width_pct": 100 * float(half.max()), "converged": ok,
+                    "unreachable_margin": margin})
         if ok:
             stopped = "converged"
+            break
+        if stop_unreachable and rnd >= 1 and margin > 1.0:
+            stopped = "unreachable"
             break
         left = max_runs - len(rows)
         if left <= 0:
@@ -440,8 +482,7 @@ def calibrate_adaptive(simulate, bounds: dict[str, tuple[float, float]], targets
         return models.mean_sd((np.atleast_2d(X) - lo) / (hi - lo))[0]
 
     reach = assess(predict_actual, names, dict(bounds), {r: tg[r][0] for r in resp},
-                   {r: max(tg[r][1] or 0.0, tol * abs(tg[r][0])) for r in resp},
-                   responses=resp, data=H.reset_index(drop=True), seed=int(seed))
+                   reach_tol, responses=resp, data=H.reset_index(drop=True), seed=int(seed))
     chosen = {f: float(v) for f, v in zip(names, lo + u_best * (hi - lo))}
     return AdaptiveResult(chosen=chosen, n_runs=len(rows), history=pd.DataFrame(rows),
                           predicted={r: (float(mu[0, j]), float(sd[0, j])) for j, r in enumerate(resp)},

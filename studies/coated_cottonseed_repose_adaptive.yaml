@@ -4,6 +4,7 @@
 # The material, device, measurements and parameters are those of coated_cottonseed_repose.yaml (see its notes).
 # Run at full scale (docs/validation/seed-box-full-scale.md, the last section): 14 runs, 1 h 34 min on 2 workers,
 # then it stops before verification: the accumulation angle reaches at most 27.9 deg in this box (lab 29.05).
+# The out-of-reach rule of the adaptive stage, added since, ends those runs after the 12th (82 min).
 name: coated cotton seed, repose and accumulation angles (Study B) (adaptive design)
 description: >
   Study B's calibration of the seed-seed static and rolling friction of coated cotton seed

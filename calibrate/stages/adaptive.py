@@ -84,6 +84,21 @@ def _compromise_words(compromise: str) -> str:
             else "the smallest worst relative error of the predicted means")
 
 
+def _stop_words(res, st) -> str:
+    """Why the sequence ended, in the words of the report."""
+    if res.stopped == "converged":
+        return (f"the models' compromise met every target within {st.tolerance_pct:g} % with "
+                "a small enough uncertainty")
+    if res.stopped == "unreachable":
+        margin = float(res.rounds["unreachable_margin"].iloc[-1])
+        return ("out of reach: at no point of the box did the models' 95 % bands of the mean "
+                "responses reach every target within its tolerance (at the best point the "
+                f"worst target lay {margin:.2f} tolerances beyond its band), so more runs would "
+                "only have narrowed bands that already exclude the targets (on_unreachable: "
+                "stop)")
+    return f"at max_runs = {st.max_runs}"
+
+
 def planned_runs(study, st) -> int | str:
     return f"{st.max_runs} runs at most, chosen as it goes"
 
@@ -134,7 +149,8 @@ def run(ctx, st) -> None:
     res = calibrate_adaptive(None, bounds, targets, max_runs=st.max_runs, batch=st.batch,
                              seed=study.stage_seed("adaptive") % (2 ** 32),
                              initial=st.initial, tolerance_pct=st.tolerance_pct,
-                             run_batch=run_batch, compromise=st.compromise)
+                             run_batch=run_batch, compromise=st.compromise,
+                             stop_unreachable=st.on_unreachable == "stop")
     out.adaptive = res
     out.tables["adaptive"] = res.history
     out.rsm_factors = list(st.factors)
@@ -170,9 +186,7 @@ def report_section(study, out, tmp):
         f"{res.n_runs} DEM runs in {int(res.history['round'].max()) + 1} rounds "
         f"({int((res.history['round'] == 0).sum())} space-filling, then up to "
         f"{study.stages.adaptive.batch} a round); stopped: "
-        + ("the models' compromise met every target within "
-           f"{study.stages.adaptive.tolerance_pct:g} % with a small enough uncertainty"
-           if res.stopped == "converged" else f"at max_runs = {study.stages.adaptive.max_runs}")
+        + _stop_words(res, study.stages.adaptive)
         + f". Predicted compromise ({_compromise_words(res.compromise)}): "
         + ", ".join(f"{f} = {v:.4g}" for f, v in res.chosen.items())
         + "; predicted there: " + ", ".join(f"{r} {m:.4g} +/- {sd:.2g}"

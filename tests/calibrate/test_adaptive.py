@@ -1,10 +1,13 @@
 """Adaptive calibration (calibrate.adaptive): a GP-guided sequence on known functions."""
+from pathlib import Path
+
 import numpy as np
 import pandas as pd
 import pytest
 
 from calibrate.adaptive import calibrate_adaptive, choose_again
 from calibrate.errors import UserError
+from calibrate.study import load_study
 
 BOUNDS = {"X7": (0.1, 0.3), "X8": (0.01, 0.09)}
 TARGETS = {"repose": (34.70, 0.49, 10), "accumulation": (29.05, 0.32, 10)}
@@ -34,7 +37,7 @@ def test_finds_the_optimum_and_stops_when_the_models_agree():
     assert res.reachability.flags == {"repose": True, "accumulation": True, "all": True}
     r = res.rounds
     assert list(r.columns) == ["round", "runs", "best_predicted_error_pct", "half_width_pct",
-                               "converged"] and bool(r["converged"].iloc[-1])
+                               "converged", "unreachable_margin"] and bool(r["converged"].iloc[-1])
     assert set(res.history.columns) == {"run", "round", "X7", "X8", "repose", "accumulation",
                                         "seed", "status"}
     assert (res.history["status"] == "ok").all()
@@ -91,6 +94,50 @@ def test_an_unreachable_target_is_said():
     assert res.stopped == "max_runs" and res.n_runs == 8
     assert res.reachability.flags["all"] is False
     assert any("repose" in w and "not reachable" in w for w in res.reachability.warnings)
+
+
+def test_an_unreachable_target_ends_the_runs_once_the_bands_exclude_it():
+    """stop_unreachable: the first round after which no point of the box has both targets
+    within tolerance of the models' 95 % bands ends the sequence, before max_runs."""
+    def sim(p, seed):
+        return {"repose": 40 + 10 * p["X7"], "accumulation": 20 + 20 * p["X8"]}
+    res = calibrate_adaptive(sim, BOUNDS, TARGETS, max_runs=12, batch=2, seed=0,
+                             stop_unreachable=True)
+    assert res.stopped == "unreachable" and res.n_runs == 8      # 6 to start, one round
+    assert res.rounds["unreachable_margin"].iloc[-1] > 1.0
+    assert res.reachability.flags["all"] is False
+
+
+@pytest.mark.parametrize("noise, seed", [(0.0, 0), (1.0, 3), (1.0, 4)])
+def test_reachable_targets_never_end_as_unreachable(noise, seed):
+    res = calibrate_adaptive(linear(noise=noise), BOUNDS, TARGETS, max_runs=12, batch=2,
+                             seed=seed, stop_unreachable=True)
+    assert res.stopped in ("converged", "max_runs")
+    assert (res.rounds["unreachable_margin"] <= 1.0).any()
+
+
+def test_the_full_scale_seed_box_study_ends_after_its_twelfth_run():
+    """Replayed on the 14 runs of Study B's full-scale adaptive study
+    (docs/validation/coated_cottonseed_repose/adaptive/runs.csv, run without the rule: it
+    went on to max_runs = 14), the rule ends the sequence after the third round, 12 runs,
+    asking for no run the study did not make."""
+    root = Path(__file__).resolve().parents[2]
+    runs = pd.read_csv(root / "docs/validation/coated_cottonseed_repose/adaptive/runs.csv")
+    hist = pd.DataFrame({"run": runs["row"] - 1, "round": 0, "X7": runs["X7"], "X8": runs["X8"],
+                         "repose_angle": runs["repose_angle"],
+                         "accumulation_angle": runs["accumulation_angle"],
+                         "seed": runs["seed"], "status": runs["status"]})
+    study = load_study(root / "studies/coated_cottonseed_repose_adaptive.yaml")
+    targets = {r: (m.mean, m.sd, m.n) for r, m in study.measurements.items()}
+
+    def no_new_run(jobs):
+        raise AssertionError(f"the replay asked for {len(jobs)} runs the study did not make")
+    kw = dict(max_runs=14, batch=2, seed=study.stage_seed("adaptive") % 2 ** 32, initial=6,
+              run_batch=no_new_run, history=hist)
+    res = calibrate_adaptive(None, BOUNDS, targets, stop_unreachable=True, **kw)
+    assert res.stopped == "unreachable" and res.n_runs == 12
+    assert res.rounds["unreachable_margin"].round(2).tolist() == [1.31, 0.19, -0.67, 1.42]
+    assert res.reachability.flags["all"] is False
 
 
 def test_a_parallel_runner_replaces_the_loop():

@@ -371,12 +371,13 @@ def test_the_report_opens_with_the_verdict_on_its_first_screen(drop_done):
 ADAPTIVE = ROOT / "studies" / "drop_restitution_adaptive.yaml"
 
 
-def _adaptive_drop_study(tmp_path):
+def _adaptive_drop_study(tmp_path, **changes):
     """The shipped adaptive drop study, writing into tmp_path/out, 1 worker, 10 runs at most."""
     doc = yaml.safe_load(ADAPTIVE.read_text())
     doc["output"] = str(tmp_path / "out")
     doc["runner"] = {"workers": 1}
     doc["stages"]["adaptive"]["max_runs"] = 10
+    doc.update(changes)
     path = tmp_path / "a.yaml"
     path.write_text(yaml.safe_dump(doc, sort_keys=False))
     return load_study(path)
@@ -413,6 +414,20 @@ def test_the_adaptive_stage_verifies_resumes_and_reports(tmp_path, warm):
     with ResultStore(tmp_path / "out", mode="r") as store:
         back = store.read("adaptive", lost.key, arrays=False)
     assert back.responses == lost.responses and back.finished > lost.finished
+
+
+def test_the_adaptive_stage_ends_its_runs_early_when_the_target_is_out_of_reach(tmp_path, warm):
+    """A lab restitution of 0.80, above what e_sw gives: after the first round the models'
+    bands exclude it everywhere, so the stage ends (8 runs of at most 10) and the study stops
+    before verification, saying why."""
+    study = _adaptive_drop_study(
+        tmp_path, measurements={"restitution": {"mean": 0.80, "sd": 0.02, "n": 10}})
+    out = run_study(study, progress="quiet")
+    assert out.adaptive.stopped == "unreachable" and out.adaptive.n_runs == 8
+    assert out.stopped and out.verification is None
+    summ = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summ["reachable"]["all"] is False and "stopped before verification" in summ["verdict"]
+    assert "out of reach: at no point of the box" in (tmp_path / "out" / "report.html").read_text()
 
 
 def test_the_adaptive_stage_goes_on_past_a_failed_run(tmp_path, warm):
