@@ -207,18 +207,19 @@ class _Models:
 FAILED = object()       # a run that failed, as the sequence records it
 
 
-def _unreachable_margin(models: _Models, t: np.ndarray, tol: np.ndarray,
-                        cand: np.ndarray) -> float:
+def _unreachable_margin(models: _Models, t: np.ndarray, tol: np.ndarray, cand: np.ndarray,
+                        seed: int) -> float:
     """min over the box of max_i (|mu_i - t_i| - 1.96 sd_i) / tol_i, sd_i the sd of the
     mean response (the white noise out): above 1, no point of the box has every target
     within its tolerance of its 95 % band.  The minimum over the Sobol candidates, then over
     clouds of points around the best of them, twice, each time closer (vectorised: one
-    prediction per pass, where L-BFGS-B from each would take hundreds)."""
+    prediction per pass, where L-BFGS-B from each would take hundreds); the clouds' points
+    drawn from the sequence's ``seed``."""
     def worst(U):
         mu, sd = models.mean_sd(U, latent=True)
         return np.max((np.abs(mu - t) - 1.96 * sd) / tol, axis=-1)
 
-    rng = np.random.default_rng(0)
+    rng = np.random.default_rng([int(seed), 3])
     U, v = cand, worst(cand)
     radius = 1.0 / len(cand) ** (1.0 / cand.shape[1])     # about the candidates' spacing
     for _ in range(2):
@@ -443,7 +444,7 @@ def calibrate_adaptive(simulate, bounds: dict[str, tuple[float, float]], targets
         err = np.abs(mu[0] - t) / np.abs(t)
         half = 1.96 * sd[0] / np.abs(t)
         ok = bool(np.all(err <= tol) and np.all(half <= tol)) and rnd >= 1
-        margin = _unreachable_margin(models, t, tol_reach, cand_sobol)
+        margin = _unreachable_margin(models, t, tol_reach, cand_sobol, int(seed))
         log.append({"round": rnd, "runs": len(rows), "best_predicted_error_pct": 100 * float(err.max()),
                     "half_width_pct": 100 * float(half.max()), "converged": ok,
                     "unreachable_margin": margin})

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from dem._numba_setup import kernel_source_hash
-from dem.contact import ROLLING_LEVERS, ROLLING_NEEDS_HISTORY, SLOTS
+from dem.contact import ROLLING_LEVER_KINDS, ROLLING_NEEDS_HISTORY, SLOTS
 from dem.errors import DemInputError
 
 _TEMPLATE = Path(__file__).parent / "kernels" / "contact_loops.py"
@@ -60,11 +60,11 @@ class ContactModel:
         return ROLLING_NEEDS_HISTORY[self.rolling]
 
     @property
-    def rolling_lever(self) -> float:
+    def rolling_lever_kind(self) -> float:
         """The lever this model's rolling law takes (dem.contact.rolling's LEVER_*, for
         constant_torque_lever; LEVER_NONE for the others).  The kernels read it from the
         interaction table, so the variants that differ in it share one compiled kernel."""
-        return ROLLING_LEVERS[self.rolling]
+        return ROLLING_LEVER_KINDS[self.rolling]
 
     def _functions(self) -> tuple[str, str, str]:
         """The law function of each slot: names that differ only in a run-time setting (the

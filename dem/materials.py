@@ -76,14 +76,15 @@ def damping_ratio(restitution: float) -> float:
 
 
 # columns of the table of pair_table, as the kernels read them
-E_EFF, G_EFF, BETA, MU, MU_R, DAMP_N, DAMP_T, ETA_R, L_R, LEVER = range(10)
+E_EFF, G_EFF, BETA, MU, MU_R, DAMP_N, DAMP_T, ETA_R, L_R, LEVER_KIND = range(10)
 
 
 def pair_table(materials: list[Material], interactions: dict[tuple[int, int], Interaction],
-               lever: float = 0.0) -> np.ndarray:
-    """(n, n, 10) table of [E*, G*, beta, mu, mu_r, damp_n, damp_t, eta_r, l_r, lever] for
-    every ordered pair of materials (l_r: the fixed rolling lever, m; lever: which lever the
-    type-A rolling law takes, one of dem.contact.rolling's LEVER_*, the contact model's);
+               lever_kind: float = 0.0) -> np.ndarray:
+    """(n, n, 10) table of [E*, G*, beta, mu, mu_r, damp_n, damp_t, eta_r, l_r, lever_kind]
+    for every ordered pair of materials (l_r: the fixed rolling lever, m; lever_kind: which
+    lever the type-A rolling law takes, one of dem.contact.rolling's LEVER_*, the contact
+    model's);
     damp_n = -2 sqrt(5/6) beta sqrt(2 E*) and damp_t = -2 sqrt(5/6) beta sqrt(8 G*)
     are the damping factors of the normal and tangential laws.
 
@@ -106,7 +107,7 @@ def pair_table(materials: list[Material], interactions: dict[tuple[int, int], In
             c = -2.0 * math.sqrt(5.0 / 6.0) * beta
             table[a, b] = (e_eff, g_eff, beta, inter.friction, inter.rolling_friction,
                            c * math.sqrt(2.0 * e_eff), c * math.sqrt(8.0 * g_eff),
-                           inter.rolling_damping, inter.rolling_lever, lever)
+                           inter.rolling_damping, inter.rolling_lever, lever_kind)
     return table
 
 

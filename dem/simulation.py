@@ -719,7 +719,8 @@ class Simulation:
             names = ", ".join(f"{self.materials[a].name}-{self.materials[b].name}" for a, b in missing)
             raise DemInputError(f"no interaction set for material pair(s) {names}: call set_interaction")
         model = self.contact_model
-        self._table = pair_table(self.materials, self.interactions, model.rolling_lever)
+        self._table = pair_table(self.materials, self.interactions,
+                                 model.rolling_lever_kind)
         if model.rolling == "constant_torque_fixed":
             unset = [f"{self.materials[a].name}-{self.materials[b].name}" for a, b in sorted(pairs)
                      if self.interactions[(a, b)].rolling_friction > 0

@@ -5,7 +5,7 @@ module.  :func:`validate_names` answers an unknown name with the valid ones.
 This package imports only numpy, numba and math.
 """
 from dem.contact.normal import NORMAL_LAWS
-from dem.contact.rolling import ROLLING_LAWS, ROLLING_LEVERS, ROLLING_NEEDS_HISTORY
+from dem.contact.rolling import ROLLING_LAWS, ROLLING_LEVER_KINDS, ROLLING_NEEDS_HISTORY
 from dem.contact.tangential import TANGENTIAL_LAWS
 
 SLOTS = {
@@ -14,4 +14,4 @@ SLOTS = {
     "rolling": ("dem.contact.rolling", ROLLING_LAWS),
 }
 
-__all__ = ["SLOTS", "ROLLING_LEVERS", "ROLLING_NEEDS_HISTORY"]
+__all__ = ["SLOTS", "ROLLING_LEVER_KINDS", "ROLLING_NEEDS_HISTORY"]

@@ -3,7 +3,7 @@
 Signature of every rolling law:
 
     law(hroll, k, nx, ny, nz, wix, wiy, wiz, wjx, wjy, wjz, ai, aj, si, sj, r_eff,
-        mu_r, eta_r, l_r, lever, i_roll, fn_el, k_n, dt)
+        mu_r, eta_r, l_r, lever_kind, i_roll, fn_el, k_n, dt)
         -> (tix, tiy, tiz, tjx, tjy, tjz, m_i, m_j)
 
 hroll is a (M, 3) float64 array of accumulated rolling torque (N m, used by the spring
@@ -13,8 +13,8 @@ to the contact point (a free sphere's centre; a clump's centre of mass for a mem
 a multi-sphere seed is one particle); s_i, s_j the distances (m) from each sphere's own
 centre to the contact point (s_j = 0 for a wall); r_eff the effective radius (m); mu_r the rolling friction coefficient; eta_r the
 rolling viscous damping ratio and i_roll the equivalent rolling inertia (kg m^2, spring model
-only); l_r the interaction's fixed lever (m) and lever which of the type-A levers to take
-(LEVER_*, :func:`constant_torque_lever` only); fn_el the
+only); l_r the interaction's fixed lever (m) and lever_kind which of the type-A levers to
+take (LEVER_*, :func:`constant_torque_lever` only); fn_el the
 elastic normal force (N) and k_n the normal tangent stiffness (N/m).  The torque on j is
 discarded for wall contacts.  m_i, m_j >= 0 (N m) are the magnitudes of a Coulomb-type
 rolling resistance that opposes each body's own rotation and that the integrator applies
@@ -28,14 +28,14 @@ from numba import njit
 
 @njit(cache=True, error_model="numpy", inline="always")
 def no_rolling(hroll, k, nx, ny, nz, wix, wiy, wiz, wjx, wjy, wjz, ai, aj, si, sj, r_eff,
-               mu_r, eta_r, l_r, lever, i_roll, fn_el, k_n, dt):
+               mu_r, eta_r, l_r, lever_kind, i_roll, fn_el, k_n, dt):
     """No rolling resistance."""
     return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
 
 
 @njit(cache=True, error_model="numpy", inline="always")
 def constant_torque(hroll, k, nx, ny, nz, wix, wiy, wiz, wjx, wjy, wjz, ai, aj, si, sj, r_eff,
-                    mu_r, eta_r, l_r, lever, i_roll, fn_el, k_n, dt):
+                    mu_r, eta_r, l_r, lever_kind, i_roll, fn_el, k_n, dt):
     """Type A, constant directional torque on each body (SPEC; the commercial package's form).
 
     tau_i = -mu_r F_n R_i w_i / |w_i|, R_i the distance from i's centre of mass (a clump's
@@ -54,15 +54,16 @@ def constant_torque(hroll, k, nx, ny, nz, wix, wiy, wiz, wjx, wjy, wjz, ai, aj, 
     return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, f * ai, f * aj
 
 
-# The levers of type A's variants (``lever`` of :func:`constant_torque_lever`); the simulation
-# writes the contact model's into the interaction table (column LEVER), so that the three
-# variants share one compiled kernel instead of compiling one each.  0: the law takes none.
+# The levers of type A's variants (``lever_kind`` of :func:`constant_torque_lever`); the
+# simulation writes the contact model's into the interaction table (column LEVER_KIND), so
+# that the three variants share one compiled kernel instead of compiling one each.
+# LEVER_NONE: the law takes none.
 LEVER_NONE, LEVER_SPHERE, LEVER_EFFECTIVE, LEVER_FIXED = 0.0, 1.0, 2.0, 3.0
 
 
 @njit(cache=True, error_model="numpy", inline="always")
 def constant_torque_lever(hroll, k, nx, ny, nz, wix, wiy, wiz, wjx, wjy, wjz, ai, aj, si, sj,
-                          r_eff, mu_r, eta_r, l_r, lever, i_roll, fn_el, k_n, dt):
+                          r_eff, mu_r, eta_r, l_r, lever_kind, i_roll, fn_el, k_n, dt):
     """Type A as :func:`constant_torque`, with another lever than the distance from the
     body's centre of mass, applied against each body's own rotation in the same way:
 
@@ -82,15 +83,15 @@ def constant_torque_lever(hroll, k, nx, ny, nz, wix, wiy, wiz, wjx, wjy, wjz, ai
       that torque.
     """
     f = mu_r * fn_el
-    if lever == LEVER_SPHERE:
+    if lever_kind == LEVER_SPHERE:
         return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, f * si, f * sj
-    g = f * (r_eff if lever == LEVER_EFFECTIVE else l_r)
+    g = f * (r_eff if lever_kind == LEVER_EFFECTIVE else l_r)
     return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, g, g
 
 
 @njit(cache=True, error_model="numpy", inline="always")
 def cdt(hroll, k, nx, ny, nz, wix, wiy, wiz, wjx, wjy, wjz, ai, aj, si, sj, r_eff,
-        mu_r, eta_r, l_r, lever, i_roll, fn_el, k_n, dt):
+        mu_r, eta_r, l_r, lever_kind, i_roll, fn_el, k_n, dt):
     """Constant directional torque on the relative rotation (LIGGGHTS ``rolling_friction cdt``).
 
     tau_i = -mu_r F_n R* w_r / |w_r|, w_r = w_i - w_j, with the part along the normal
@@ -114,7 +115,7 @@ def cdt(hroll, k, nx, ny, nz, wix, wiy, wiz, wjx, wjy, wjz, ai, aj, si, sj, r_ef
 
 @njit(cache=True, error_model="numpy", inline="always")
 def epsd(hroll, k, nx, ny, nz, wix, wiy, wiz, wjx, wjy, wjz, ai, aj, si, sj, r_eff,
-         mu_r, eta_r, l_r, lever, i_roll, fn_el, k_n, dt):
+         mu_r, eta_r, l_r, lever_kind, i_roll, fn_el, k_n, dt):
     """Type C, elastic-plastic spring-dashpot (Ai, Chen, Rotter, Ooi 2011, Powder Technol.
     206:269-282, model C).
 
@@ -167,7 +168,7 @@ ROLLING_LAWS = {"none": "no_rolling", "constant_torque": "constant_torque",
                 "constant_torque_effective": "constant_torque_lever",
                 "constant_torque_fixed": "constant_torque_lever", "cdt": "cdt", "epsd": "epsd"}
 # the lever each name asks of constant_torque_lever (the other laws take none)
-ROLLING_LEVERS = {"none": LEVER_NONE, "constant_torque": LEVER_NONE,
+ROLLING_LEVER_KINDS = {"none": LEVER_NONE, "constant_torque": LEVER_NONE,
                   "constant_torque_member": LEVER_SPHERE,
                   "constant_torque_effective": LEVER_EFFECTIVE,
                   "constant_torque_fixed": LEVER_FIXED, "cdt": LEVER_NONE, "epsd": LEVER_NONE}

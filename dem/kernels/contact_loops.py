@@ -31,7 +31,8 @@ from dem.kernels.neighbours import build_pair_list, build_wall_list, carry_histo
 from dem.kernels.walls import (WALL_ACTIVE, WALL_ANCHOR, WALL_ANGLE, WALL_DISP, WALL_OMEGA,
                                WALL_VEL, WALL_ROTATED, closest_point_called, rotate_to_world,
                                to_wall_frame, update_walls, wall_shift)
-from dem.materials import DAMP_N, DAMP_T, E_EFF, ETA_R, G_EFF, L_R, LEVER, MU, MU_R
+from dem.materials import (DAMP_N, DAMP_T, E_EFF, ETA_R, G_EFF, L_R, LEVER_KIND, MU,
+                           MU_R)
 
 MAX_WALL_CONTACTS = 8      # simultaneous wall contacts kept per particle (history slots)
 # Pair buffers are tracked in blocks of 2**BLOCK_SHIFT particles: a chunk marks the blocks it
@@ -151,7 +152,7 @@ def pair_forces(pos, vel, omg, rad, mass, mat, start, nbr, hist, hroll, chunks, 
             tix, tiy, tiz, tjx, tjy, tjz, mri, mrj = rolling_law(
                 hroll, k, nx, ny, nz, omg[i, 0], omg[i, 1], omg[i, 2], omg[j, 0], omg[j, 1],
                 omg[j, 2], li, lj, ai, aj, r_eff, table[mi, mj, MU_R], table[mi, mj, ETA_R],
-                table[mi, mj, L_R], table[mi, mj, LEVER], i_roll, fn_el, kn, dt)
+                table[mi, mj, L_R], table[mi, mj, LEVER_KIND], i_roll, fn_el, kn, dt)
             fx = fn * nx + ftx
             fy = fn * ny + fty
             fz = fn * nz + ftz
@@ -240,8 +241,8 @@ def particle_update(mode, pos, vel, omg, rad, mass, inertia, mat, force, torque,
                 if wstate[w, WALL_ACTIVE] == 0.0:
                     continue
                 px, py, pz = to_wall_frame(wstate, w, pos[i, 0], pos[i, 1], pos[i, 2])
-                qx, qy, qz, nx, ny, nz, dist, edge = closest_point_called(etype[e], eparam[e],
-                                                                   px, py, pz)
+                qx, qy, qz, nx, ny, nz, dist, edge = closest_point_called(
+                    etype[e], eparam[e], px, py, pz)
                 if dist >= ri or ncand >= cand.shape[1]:
                     continue
                 if wstate[w, WALL_ROTATED] != 0.0:      # back to the world frame
@@ -339,7 +340,7 @@ def particle_update(mode, pos, vel, omg, rad, mass, inertia, mat, force, torque,
                     whroll2, row, nx, ny, nz, omg[i, 0], omg[i, 1], omg[i, 2], owx, owy, owz,
                     _lever(roff, i, dist, -nx, -ny, -nz), 0.0, dist, 0.0, ri,
                     table[pm, pw, MU_R], table[pm, pw, ETA_R], table[pm, pw, L_R],
-                    table[pm, pw, LEVER], 1.4 * mi * dist * dist, fn_el, kn, dt)
+                    table[pm, pw, LEVER_KIND], 1.4 * mi * dist * dist, fn_el, kn, dt)
                 cfx = fn * nx + ftx
                 cfy = fn * ny + fty
                 cfz = fn * nz + ftz

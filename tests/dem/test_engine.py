@@ -269,9 +269,9 @@ def test_the_type_a_lever_variants_share_one_compiled_kernel():
     names = ("constant_torque_member", "constant_torque_effective", "constant_torque_fixed")
     models = [dem.ContactModel(rolling=r) for r in names]
     assert len({id(m.kernels()) for m in models}) == 1
-    assert [m.rolling_lever for m in models] == [LEVER_SPHERE, LEVER_EFFECTIVE, LEVER_FIXED]
+    assert [m.rolling_lever_kind for m in models] == [LEVER_SPHERE, LEVER_EFFECTIVE, LEVER_FIXED]
     spec = dem.ContactModel(rolling="constant_torque")
-    assert spec.rolling_lever == LEVER_NONE
+    assert spec.rolling_lever_kind == LEVER_NONE
     assert spec.kernels() is not models[0].kernels()
     assert dem.ContactModel(rolling="cdt").kernels() is not spec.kernels()
 
