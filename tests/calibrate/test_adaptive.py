@@ -116,13 +116,12 @@ def test_reachable_targets_never_end_as_unreachable(noise, seed):
     assert (res.rounds["unreachable_margin"] <= 1.0).any()
 
 
-def test_the_full_scale_seed_box_study_ends_after_its_twelfth_run():
-    """Replayed on the 14 runs of Study B's full-scale adaptive study
-    (docs/validation/coated_cottonseed_repose/adaptive/runs.csv, run without the rule: it
-    went on to max_runs = 14), the rule ends the sequence after the third round, 12 runs,
-    asking for no run the study did not make."""
+def _replay_full_scale(record: str):
+    """Study B's full-scale adaptive study as recorded in
+    docs/validation/coated_cottonseed_repose/RECORD/runs.csv, fed back to the sequence as its
+    history: the sequence must ask for exactly the runs the study made."""
     root = Path(__file__).resolve().parents[2]
-    runs = pd.read_csv(root / "docs/validation/coated_cottonseed_repose/adaptive/runs.csv")
+    runs = pd.read_csv(root / "docs/validation/coated_cottonseed_repose" / record / "runs.csv")
     hist = pd.DataFrame({"run": runs["row"] - 1, "round": 0, "X7": runs["X7"], "X8": runs["X8"],
                          "repose_angle": runs["repose_angle"],
                          "accumulation_angle": runs["accumulation_angle"],
@@ -134,9 +133,26 @@ def test_the_full_scale_seed_box_study_ends_after_its_twelfth_run():
         raise AssertionError(f"the replay asked for {len(jobs)} runs the study did not make")
     kw = dict(max_runs=14, batch=2, seed=study.stage_seed("adaptive") % 2 ** 32, initial=6,
               run_batch=no_new_run, history=hist)
-    res = calibrate_adaptive(None, BOUNDS, targets, stop_unreachable=True, **kw)
+    return calibrate_adaptive(None, BOUNDS, targets, stop_unreachable=True, **kw)
+
+
+def test_the_full_scale_seed_box_study_ends_after_its_twelfth_run():
+    """Replayed on the 14 runs of the full-scale study run without the rule (it went on to
+    max_runs = 14; adaptive_without_stop/), the rule ends the sequence after the third round,
+    12 runs."""
+    res = _replay_full_scale("adaptive_without_stop")
     assert res.stopped == "unreachable" and res.n_runs == 12
     assert res.rounds["unreachable_margin"].round(2).tolist() == [1.31, 0.19, -0.67, 1.42]
+    assert res.reachability.flags["all"] is False
+
+
+def test_the_full_scale_seed_box_study_with_the_rule_replays_its_own_stop():
+    """The full-scale study run with the rule (adaptive/: another machine's realisations of
+    the same seeds) stopped after its first round, 8 runs; its runs fed back give the same
+    stop and the margins its report prints."""
+    res = _replay_full_scale("adaptive")
+    assert res.stopped == "unreachable" and res.n_runs == 8
+    assert res.rounds["unreachable_margin"].round(2).tolist() == [2.12, 2.95]
     assert res.reachability.flags["all"] is False
 
 
