@@ -169,9 +169,9 @@ ROLLING_LAWS = {"none": "no_rolling", "constant_torque": "constant_torque",
                 "constant_torque_fixed": "constant_torque_lever", "cdt": "cdt", "epsd": "epsd"}
 # the lever each name asks of constant_torque_lever (the other laws take none)
 ROLLING_LEVER_KINDS = {"none": LEVER_NONE, "constant_torque": LEVER_NONE,
-                  "constant_torque_member": LEVER_SPHERE,
-                  "constant_torque_effective": LEVER_EFFECTIVE,
-                  "constant_torque_fixed": LEVER_FIXED, "cdt": LEVER_NONE, "epsd": LEVER_NONE}
+                       "constant_torque_member": LEVER_SPHERE,
+                       "constant_torque_effective": LEVER_EFFECTIVE,
+                       "constant_torque_fixed": LEVER_FIXED, "cdt": LEVER_NONE, "epsd": LEVER_NONE}
 ROLLING_NEEDS_HISTORY = {"none": False, "constant_torque": False,
                          "constant_torque_member": False, "constant_torque_effective": False,
                          "constant_torque_fixed": False, "cdt": False, "epsd": True}
