@@ -28,6 +28,7 @@ from dem.kernels.bodies import body_aos, body_chunks, body_soa, body_update
 from dem.kernels.bonds import bond_forces
 from dem.kernels.integrate import _spin_kick, displacement2, kick_drift
 from dem.kernels.neighbours import build_pair_list, build_wall_list, carry_history, work_chunks
+from dem.kernels.prefetch import prefetch_row
 from dem.kernels.walls import (WALL_ACTIVE, WALL_ANCHOR, WALL_ANGLE, WALL_DISP, WALL_OMEGA,
                                WALL_VEL, WALL_ROTATED, closest_point_called, rotate_to_world,
                                to_wall_frame, update_walls, wall_shift)
@@ -38,6 +39,12 @@ MAX_WALL_CONTACTS = 8      # simultaneous wall contacts kept per particle (histo
 # Pair buffers are tracked in blocks of 2**BLOCK_SHIFT particles: a chunk marks the blocks it
 # wrote, and the per-particle pass reads (and zeroes) only those of the other chunks' buffers
 BLOCK_SHIFT = 4
+# How far ahead the pair loops ask the cache for a partner's rows (dem/kernels/prefetch.py):
+# list entries in the sweep, touching pairs in the contact laws (on the settled 20,000-sphere
+# pour these distances took 0.67 of the pair loop's time on one thread, 0.79 on two; 4-16
+# pairs ahead gave the same)
+SWEEP_PREFETCH_AHEAD = 16
+PAIR_PREFETCH_AHEAD = 8
 
 
 @njit(inline="always")
@@ -82,11 +89,14 @@ def pair_forces(pos, vel, omg, rad, mass, mat, start, nbr, hist, hroll, chunks, 
         dflag = dirty[c]
         dflag[:] = 0
         base = start[chunks[c]]
+        nend = start[chunks[c + 1]]
         m = base
         for i in range(chunks[c], chunks[c + 1]):
             xi, yi, zi, ri = pos[i, 0], pos[i, 1], pos[i, 2], rad[i]
             for k in range(start[i], start[i + 1]):
                 j = nbr[k]
+                if k + SWEEP_PREFETCH_AHEAD < nend:
+                    prefetch_row(pos, nbr[k + SWEEP_PREFETCH_AHEAD])
                 dx = xi - pos[j, 0]
                 dy = yi - pos[j, 1]
                 dz = zi - pos[j, 2]
@@ -114,6 +124,16 @@ def pair_forces(pos, vel, omg, rad, mass, mat, start, nbr, hist, hroll, chunks, 
             k = cidx[q]
             i = crow[q]
             j = nbr[k]
+            if q + PAIR_PREFETCH_AHEAD < m:
+                jp = nbr[cidx[q + PAIR_PREFETCH_AHEAD]]
+                prefetch_row(pos, jp)
+                prefetch_row(vel, jp)
+                prefetch_row(omg, jp)
+                prefetch_row(rad, jp)
+                prefetch_row(mass, jp)
+                prefetch_row(mat, jp)
+                prefetch_row(roff, jp)
+                prefetch_row(fb, jp)
             ri = rad[i]
             rj = rad[j]
             dx = cgeo[q, 0]
