@@ -62,10 +62,10 @@ def bbd_points():
 
 def run_case(case: dict) -> dict:
     os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+    from dem.labtests.cylinder_lift import CylinderLift   # before numba's threads: its layer
     import numba
 
     numba.set_num_threads(1)
-    from dem.labtests.cylinder_lift import CylinderLift
 
     settings = {"n_spheres": int(case["n_spheres"]), "rolling_model": case["law"], "threads": 1}
     if case["volume"] == "formula":

@@ -84,6 +84,11 @@ def _labtest(ref):
 
 def _set_threads(threads):
     if threads:
+        # dem first: it sets Numba's threading-layer priority (OpenMP), which Numba reads once,
+        # when it first starts its threads, and set_num_threads starts them; otherwise a
+        # worker runs on Numba's default, TBB where it is installed, whose start of each
+        # parallel loop costs a many-loop step dearly on a few cores (docs/engine.md)
+        import dem  # noqa: F401
         import numba
 
         numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))

@@ -407,3 +407,28 @@ def test_sigkill_mid_stage_then_resume(tmp_path, slow_study, slow_specs, slow_re
     assert len(table) == 13 and (table["status"] == "ok").all()
     assert dict(zip(table["key"], table["restitution"])) == slow_reference
     assert set(table["seed"]) == {s.seed for s in slow_specs}
+
+
+def test_a_worker_that_sets_its_threads_first_still_runs_on_openmp():
+    """A worker process sets its thread count before it imports dem; Numba picks its threading
+    layer once, when it first starts threads, so the runner must let dem set the layer's
+    priority first (OpenMP; on TBB a two-thread run of a small lab test took ten times as
+    long).  In a fresh process, as a worker is."""
+    code = (
+        "import importlib, sys\n"
+        "import calibrate.runner as r\n"
+        "r._set_threads(2)\n"
+        "import numba\n"
+        "try:\n"
+        "    importlib.import_module('numba.np.ufunc.omppool')\n"
+        "except ImportError:\n"
+        "    print('no OpenMP layer here'); sys.exit(0)\n"
+        "print(numba.threading_layer())\n")
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_THREADING_LAYER"}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env,
+                         cwd=ROOT, timeout=120)
+    assert out.returncode == 0, out.stderr
+    last = out.stdout.strip().splitlines()[-1]
+    if last == "no OpenMP layer here":
+        pytest.skip(last)
+    assert last == "omp"
