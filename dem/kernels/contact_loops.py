@@ -40,9 +40,9 @@ MAX_WALL_CONTACTS = 8      # simultaneous wall contacts kept per particle (histo
 # wrote, and the per-particle pass reads (and zeroes) only those of the other chunks' buffers
 BLOCK_SHIFT = 4
 # How far ahead the pair loops ask the cache for a partner's rows (dem/kernels/prefetch.py):
-# list entries in the sweep, touching pairs in the contact laws (on the settled 20,000-sphere
-# pour these distances took 0.67 of the pair loop's time on one thread, 0.79 on two; 4-16
-# pairs ahead gave the same)
+# list entries in the sweep, touching pairs in the contact laws.  Far enough for a row to
+# arrive from L2 while the contacts in between are computed, near enough that it is still in
+# L1 when its contact comes (measured: docs/performance.md, "The prefetch")
 SWEEP_PREFETCH_AHEAD = 16
 PAIR_PREFETCH_AHEAD = 8
 

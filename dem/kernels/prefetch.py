@@ -16,9 +16,9 @@ from numba.extending import intrinsic
 
 @intrinsic
 def prefetch_row(typingctx, arr, row):
-    """Hint the cache to load the first line of ``arr[row]`` (any C-contiguous array, an
-    integer row index that must lie in range: it is not checked, and the hint is dropped if
-    the address is invalid; read access, keep in all cache levels)."""
+    """Hint the cache to load the first line of ``arr[row]`` (any array, an integer row;
+    the row is not bounds-checked: a prefetch of an address outside the array does not fault,
+    it only fetches a useless line; read access, kept in every cache level)."""
     if not isinstance(arr, types.Array) or not isinstance(row, types.Integer):
         return None
     sig = types.void(arr, row)
