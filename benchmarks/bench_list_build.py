@@ -112,7 +112,7 @@ def main(argv=None):
     ms_grid, _ = timed(neighbours._grid, pos, 2.0 * rmax + skin)
     ms_bin, (cell, cstart, order) = timed(neighbours._bin, pos, size, lo, dims)
     ms_sort, (xs, ys, zs, rs, bs, cell_of) = timed(neighbours._cell_sorted, pos, rad, body, cell, order)
-    hits = np.empty((n, neighbours.ROW_CAPACITY), np.int64)
+    hits = np.empty((n, neighbours.ROW_CAPACITY + 1), np.int64)   # one spare column
     nhit = np.empty(n, np.int64)
     ms_sweep, _ = timed(neighbours._scan_half, xs, ys, zs, rs, bs, skin, dims, cell_of, cstart,
                         hits, nhit)

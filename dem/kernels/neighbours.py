@@ -106,9 +106,16 @@ def _scan_half(xs, ys, zs, rs, bs, skin, dims, cell_of, cstart, hits, nhit):
     consecutive particles: the rest of the own cell and the cell at x + 1, and the rows
     (y + 1, z), (y - 1, z + 1), (y, z + 1), (y + 1, z + 1) from x - 1 to x + 1.  The q found
     (cell order, all > m) go to hits[m, :] as long as they fit; nhit[m] is the true number.
-    Members of one clump (bs[m] == bs[q] >= 0) are never paired."""
+    Members of one clump (bs[m] == bs[q] >= 0) are never paired.
+
+    hits has one spare column: every sphere tried is written at hits[m, min(k, cap)] and k
+    counts the hits, so the loop has no branch on the test (a hit among the spheres tried is
+    rare and unpredictable) and the spare column takes the writes past the capacity.  The
+    runs are indexed with unsigned integers: with signed ones Numba adds the length to a
+    negative index, and LLVM then reads xs[q] as if q could be anywhere (no consecutive
+    loads; the measured sweep took half as long again)."""
     n = xs.shape[0]
-    cap = hits.shape[1]
+    cap = hits.shape[1] - 1
     nx, ny, nz = dims[0], dims[1], dims[2]
     for m in prange(n):
         c = cell_of[m]
@@ -132,17 +139,13 @@ def _scan_half(xs, ys, zs, rs, bs, skin, dims, cell_of, cstart, hits, nhit):
                 row = (z * ny + y) * nx
                 a = cstart[row + x0]
                 b = cstart[row + x1 + 1]
-            for q in range(a, b):
+            for q in range(np.uint64(a), np.uint64(b)):
                 ex = xs[q] - xi
                 ey = ys[q] - yi
                 ez = zs[q] - zi
                 cut = ri + rs[q] + skin
-                if ex * ex + ey * ey + ez * ez < cut * cut:
-                    if bi >= 0 and bs[q] == bi:
-                        continue
-                    if k < cap:
-                        hits[m, k] = q
-                    k += 1
+                hits[m, np.uint64(min(k, cap))] = q
+                k += (ex * ex + ey * ey + ez * ez < cut * cut) & ((bi < 0) | (bs[q] != bi))
         nhit[m] = k
 
 
@@ -155,13 +158,14 @@ def _to_rows(order, hits, nhit, slot, nbr, fill_pass):
     nt = slot.shape[0]
     n = order.shape[0]
     for t in prange(nt):
-        for m in range(t * n // nt, (t + 1) * n // nt):
-            i = order[m]
-            for k in range(nhit[m]):
-                j = order[hits[m, k]]
+        # unsigned indices: no wrap-around of negative ones (see _scan_half)
+        for m in range(np.uint64(t * n // nt), np.uint64((t + 1) * n // nt)):
+            i = np.uint64(order[m])
+            for k in range(np.uint64(nhit[m])):
+                j = np.uint64(order[np.uint64(hits[m, k])])
                 a = min(i, j)
                 if fill_pass:
-                    nbr[slot[t, a]] = max(i, j)
+                    nbr[np.uint64(slot[t, a])] = max(i, j)
                 slot[t, a] += 1
 
 
@@ -197,7 +201,7 @@ def build_pair_list(pos, rad, skin, rmax, body):
     nhit = np.empty(n, np.int64)
     cap = ROW_CAPACITY
     while True:
-        hits = np.empty((n, cap), np.int64)
+        hits = np.empty((n, cap + 1), np.int64)
         _scan_half(xs, ys, zs, rs, bs, skin, dims, cell_of, cstart, hits, nhit)
         need = nhit.max()
         if need <= cap:
@@ -230,12 +234,13 @@ def carry_history(old_start, old_nbr, old_hist, new_start, new_nbr, new_hist):
     n = new_start.shape[0] - 1
     width = new_hist.shape[1]
     for i in prange(n):
-        a = old_start[i]
-        b = old_start[i + 1] if i + 1 < old_start.shape[0] else a
-        for k in range(new_start[i], new_start[i + 1]):
+        # unsigned indices: no wrap-around of negative ones (see _scan_half)
+        a = np.uint64(old_start[i])
+        b = np.uint64(old_start[i + 1]) if i + 1 < old_start.shape[0] else a
+        for k in range(np.uint64(new_start[i]), np.uint64(new_start[i + 1])):
             j = new_nbr[k]
             while a < b and old_nbr[a] < j:
-                a += 1
+                a += np.uint64(1)
             if a < b and old_nbr[a] == j:
                 for d in range(width):
                     new_hist[k, d] = old_hist[a, d]
@@ -317,6 +322,25 @@ def build_wall_list(pos, rad, skin, etype, eparam, ewall, wstate):
     return start, elems
 
 
+@njit(cache=True, error_model="numpy", parallel=True)
+def _row_work(pos, rad, start, nbr, wstart, w):
+    """w[i]: the work of particle i's row for :func:`work_chunks`."""
+    n = start.shape[0] - 1
+    nwl = wstart.shape[0] - 1
+    for i in prange(n):
+        wi = start[i + 1] - start[i] + 1
+        if i < nwl:
+            wi += 4 * (wstart[i + 1] - wstart[i])
+        # unsigned indices: no wrap-around of negative ones (see _scan_half)
+        for k in range(np.uint64(start[i]), np.uint64(start[i + 1])):
+            j = np.uint64(nbr[k])
+            d2 = ((pos[i, 0] - pos[j, 0]) ** 2 + (pos[i, 1] - pos[j, 1]) ** 2
+                  + (pos[i, 2] - pos[j, 2]) ** 2)
+            if d2 < (rad[i] + rad[j]) ** 2:
+                wi += 3
+        w[i] = wi
+
+
 @njit(cache=True, error_model="numpy")
 def work_chunks(pos, rad, start, nbr, wstart, nchunks):
     """Particle boundaries giving each thread about the same work, one partition for the
@@ -325,18 +349,10 @@ def work_chunks(pos, rad, start, nbr, wstart, nchunks):
     1, a touching pair 3 more (the dense bottom of a bed would otherwise load one thread), a
     particle 1 and a wall candidate 4."""
     n = start.shape[0] - 1
-    nwl = wstart.shape[0] - 1
+    w = np.empty(n, np.int64)
+    _row_work(pos, rad, start, nbr, wstart, w)
     cum = np.empty(n + 1, np.int64)
     cum[0] = 0
     for i in range(n):
-        w = start[i + 1] - start[i] + 1
-        if i < nwl:
-            w += 4 * (wstart[i + 1] - wstart[i])
-        for k in range(start[i], start[i + 1]):
-            j = nbr[k]
-            d2 = ((pos[i, 0] - pos[j, 0]) ** 2 + (pos[i, 1] - pos[j, 1]) ** 2
-                  + (pos[i, 2] - pos[j, 2]) ** 2)
-            if d2 < (rad[i] + rad[j]) ** 2:
-                w += 3
-        cum[i + 1] = cum[i] + w
+        cum[i + 1] = cum[i] + w[i]
     return balanced_chunks(cum, nchunks)

@@ -5,7 +5,8 @@ import pytest
 
 import dem
 from dem.kernels import walls as kw
-from dem.kernels.neighbours import build_pair_list, build_wall_list, carry_history
+from dem.kernels.neighbours import (balanced_chunks, build_pair_list, build_wall_list,
+                                    carry_history, work_chunks)
 
 
 def _free(n):
@@ -119,6 +120,31 @@ def test_carry_history_keeps_surviving_pairs_and_zeros_new_ones():
             np.testing.assert_array_equal(h1[k], 0.0)
             new += 1
     assert kept > 50 and new > 5       # both cases exercised
+
+
+def test_work_chunks_weigh_each_row_as_documented_on_any_thread_count():
+    """The threads' split: a list entry 1, a touching pair 3 more, a particle 1, a wall
+    candidate 4, summed by rows (by hand here) and cut into equal parts; the same split
+    whatever the number of threads that computes it."""
+    import numba
+    pos, rad = random_spheres(300, seed=12, box=0.012)
+    start, nbr = build_pair_list(pos, rad, 4e-4, rad.max(), _free(len(pos)))
+    wstart = np.concatenate([[0], np.cumsum(np.arange(len(pos)) % 3)])   # 0-2 candidates
+    w = np.diff(start) + 1 + 4 * np.diff(wstart)
+    rows = np.repeat(np.arange(len(pos)), np.diff(start))
+    touching = (np.linalg.norm(pos[rows] - pos[nbr], axis=1) < rad[rows] + rad[nbr])
+    assert 50 < touching.sum() < len(nbr)          # both kinds of entries
+    np.add.at(w, rows[touching], 3)
+    cum = np.concatenate([[0], np.cumsum(w)])
+    old = numba.get_num_threads()
+    try:
+        for threads in (1, min(2, numba.config.NUMBA_NUM_THREADS)):
+            numba.set_num_threads(threads)
+            for parts in (1, 2, 3, 7):
+                np.testing.assert_array_equal(work_chunks(pos, rad, start, nbr, wstart, parts),
+                                              balanced_chunks(cum, parts))
+    finally:
+        numba.set_num_threads(old)
 
 
 def _wall_table(geoms):
