@@ -897,12 +897,15 @@ def _check_labtest_builds(rd, study: Study, spec: LabTestSpec, where: str):
         try:
             to_si_settings(d, path)
         except SettingError as exc:
-            raise rd.error(f"{path}.{exc.key}", exc.detail, exc.allowed) from None
+            raise rd.error(key_path(path, exc.key) if exc.key else path, exc.detail,
+                           exc.allowed) from None
     try:
         make_labtest(spec.name, study.labtest_settings(spec), study.material_context(spec))
     except SettingError as exc:
         path = f_where if exc.key in fidelity else s_where
-        raise rd.error(f"{path}.{exc.key}", exc.detail, exc.allowed) from None
+        # key_path quotes a key that is not a plain name (a newline would break the message)
+        raise rd.error(key_path(path, exc.key) if exc.key else path, exc.detail,
+                       exc.allowed) from None
     except UserError as exc:
         # the lab test refused a value: find the setting its message names
         msg = str(exc)

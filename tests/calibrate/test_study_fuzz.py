@@ -9,6 +9,7 @@ static designs can be built.
 import copy
 from pathlib import Path
 
+import pytest
 import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -89,6 +90,16 @@ def _load_only_named_errors(text: str):
     if static and rs.data is None:
         stage_design(study, "response_surface")
     return study
+
+
+def test_a_setting_named_by_a_newline_is_quoted_in_the_one_line_message():
+    """Found by the fuzz test below: the key of an unknown lab-test setting went into the
+    message's key path as typed, a newline and all."""
+    doc = copy.deepcopy(EXAMPLE)
+    doc["labtest"]["settings"]["\n"] = None
+    with pytest.raises(StudyError, match=r"key labtest\.settings\['\\n'\]: lab test 'drop' has no setting"):
+        loads_study(yaml.safe_dump(doc, sort_keys=False), NAME)
+    _load_only_named_errors(yaml.safe_dump(doc, sort_keys=False))
 
 
 @settings(max_examples=250, deadline=None, database=None,
