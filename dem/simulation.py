@@ -34,6 +34,11 @@ from dem.walls import Geometry, Wall
 # the Rayleigh time bounds the stable step: a larger step is refused, not warned about
 MAX_RAYLEIGH_FRACTION = 1.0
 _KW = _cl.MAX_WALL_CONTACTS
+# A fast sphere's share of the skin covers its speed for this many steps (Simulation's
+# skin_steps): on the full seed box of Study B, 25-100 steps rebuild the lists every 22-45
+# steps instead of every 12 (the few seeds falling fast no longer set the pace for all), and
+# a step takes 0.8-0.9 of the time; the gain levels off (docs/performance.md, "Per-sphere skins")
+SKIN_STEPS = 50.0
 # bonds: parameter columns of the kernel (dem/kernels/bonds.py); the largest step allowed
 # is the estimated critical step of the bond springs (see Simulation.bond_critical_time_step)
 _BOND_NPAR = N_BOND_PARAMS
@@ -110,13 +115,18 @@ class Simulation:
     """A DEM simulation of spheres, rigid clumps of spheres (multi-sphere seeds) and walls.
 
     gravity: (3,) m/s^2.  skin: Verlet skin of the neighbour lists (m); default half the
-    smallest particle radius at the first run.  contact_model: a :class:`ContactModel`;
+    smallest particle radius at the first run.  skin_steps: at each list build a sphere
+    takes half the skin, or if it moves fast its speed times this many steps, up to the
+    whole skin, as its own share of the skin (0: half the skin for every sphere); the
+    lists then last longer while a few seeds fall fast, and the forces are the same (the
+    lists hold every touching pair either way).  contact_model: a :class:`ContactModel`;
     the rolling law may instead be named per interaction (all must agree).  threads: number
     of Numba threads (default: Numba's setting).
     """
 
     def __init__(self, gravity=(0.0, 0.0, -9.81), skin: float | None = None,
-                 contact_model: ContactModel | None = None, threads: int | None = None):
+                 contact_model: ContactModel | None = None, threads: int | None = None,
+                 skin_steps: float = SKIN_STEPS):
         g = np.asarray(gravity, dtype=float).reshape(-1)
         if g.shape != (3,) or not np.all(np.isfinite(g)):
             raise DemInputError(f"gravity must be three finite numbers (m/s^2), got {gravity!r}")
@@ -124,6 +134,9 @@ class Simulation:
         if skin is not None and not (float(skin) > 0):
             raise DemInputError(f"skin = {skin!r} must be > 0 (m)")
         self.skin = None if skin is None else float(skin)
+        if not (float(skin_steps) >= 0 and math.isfinite(float(skin_steps))):
+            raise DemInputError(f"skin_steps = {skin_steps!r} must be >= 0 (steps)")
+        self.skin_steps = float(skin_steps)
         self._model = contact_model
         self._model_from_interaction: str | None = None
         self.threads = threads
@@ -146,7 +159,7 @@ class Simulation:
         self._force = np.zeros((n, 3))
         self._torque = np.zeros((n, 3))
         self._rollm = np.zeros(n)           # type-A rolling resistance, N m (see torques)
-        self._pos_build = np.zeros((n, 3))
+        self._pos_build = np.zeros((n, 4))    # position at the last list build, 1 / h^2
         self._start = np.zeros(1, np.int64)
         self._nbr = np.zeros(0, np.int64)
         self._hist = np.zeros((0, 3))
@@ -302,7 +315,7 @@ class Simulation:
         self._force = cat([self._force, np.zeros((n, 3))])
         self._torque = cat([self._torque, np.zeros((n, 3))])
         self._rollm = cat([self._rollm, np.zeros(n)])
-        self._pos_build = cat([self._pos_build, P])
+        self._pos_build = cat([self._pos_build, np.column_stack([P, np.zeros(n)])])
         self._wslot = cat([self._wslot, np.full((n, _KW), -1, np.int64)])
         self._wnslot = cat([self._wnslot, np.zeros(n, np.int64)])
         self._whist = cat([self._whist, np.zeros((n, _KW, 3))])
@@ -764,6 +777,7 @@ class Simulation:
         whroll = self._whroll if need_hroll else np.zeros((0, _KW, 3))
         out = kern.advance(
             int(nsteps), self.time, self._dt, self._forces_valid, self.gravity, self.skin,
+            self.skin_steps,
             self._pos, self._vel, self._omg, self._rad, self._mass, self._inertia, self._mat,
             self._force, self._torque, self._rollm, self._table, self._start, self._nbr,
             self._hist, hroll,
@@ -1320,7 +1334,8 @@ class Simulation:
             "1. integrate: half kick (v += dt/2 F/m, w += dt/2 T/I, then the type-A rolling "
             "resistance against w, at most stopping it) and drift (x += dt v)",
             "2. walls: move by their velocity schedule and rotation; remove at removal time",
-            f"3. neighbours: cell-binned half Verlet list, skin {self.skin if self.skin else 'auto'} m, "
+            f"3. neighbours: cell-binned half Verlet list, skin {self.skin if self.skin else 'auto'} m "
+            f"(a fast sphere's share: its speed x {self.skin_steps:g} steps, up to two skins), "
             "rebuilt when displacements could close the skin; contact history carried over",
             f"4. pair contacts: {m}",
             "5. per particle: gravity, wall contacts (same laws), half kick; wall loads recorded",

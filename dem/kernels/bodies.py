@@ -28,7 +28,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from dem.kernels.integrate import displacement2
+from dem.kernels.integrate import skin_used2
 
 
 @njit(inline="always")
@@ -417,9 +417,10 @@ def body_update(bchunks, mode, dt, gravity, brange, S, K, D, M, flag, rel, roff,
     then the next step's half kick, rotation and drift (fused); 3: the first half kick,
     rotation and drift of a run from the stored loads (no summation).  Members get the
     body's motion: x = X + R r, v = V + w x (R r), w.  bmaxdisp (nb,) gets each body's
-    largest member displacement^2 since the last list build.  D's rolling row gets the sum
-    of the members' type-A rolling resistance rollm (N m; a couple, no lever), applied by
-    the type-A law after each kick of the angular momentum.  bchunks (T + 1,): the bodies
+    largest member (d / h)^2 since the last list build (integrate.skin_used2).  D's rolling
+    row gets the sum of the members' type-A rolling resistance rollm (N m; a couple, no
+    lever), applied by the type-A law after each kick of the angular momentum.  bchunks
+    (T + 1,): the bodies
     of each thread (:func:`body_chunks`: those whose members the thread's particle chunk
     holds).
     """
@@ -460,8 +461,8 @@ def body_chunks(brange, chunks):
 def _move_members(b, moved, brange, X, Y, Z, VX, VY, VZ, R, wx, wy, wz, rel, roff, pos, vel,
                   omg, pos_build):
     """Members of body b follow it: x = X + R r (if moved), roff = R r, v = V + w x (R r),
-    w; returns the largest member displacement^2 since the last list build (0 if not
-    moved)."""
+    w; returns the largest member (d / h)^2 since the last list build (integrate.skin_used2;
+    0 if not moved)."""
     dmax2 = 0.0
     for i in range(brange[b, 0], brange[b, 1]):
         a0, a1, a2 = rel[i, 0], rel[i, 1], rel[i, 2]
@@ -475,7 +476,7 @@ def _move_members(b, moved, brange, X, Y, Z, VX, VY, VZ, R, wx, wy, wz, rel, rof
             pos[i, 0] = X + rx
             pos[i, 1] = Y + ry
             pos[i, 2] = Z + rz
-            d2 = displacement2(pos, pos_build, i)
+            d2 = skin_used2(pos, pos_build, i)
             if d2 > dmax2:
                 dmax2 = d2
         vel[i, 0] = VX + wy * rz - wz * ry

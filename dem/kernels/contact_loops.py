@@ -26,8 +26,9 @@ from dem.contact.tangential import history as tangential_law  # slot: tangential
 from dem.contact.rolling import cdt as rolling_law  # slot: rolling
 from dem.kernels.bodies import body_aos, body_chunks, body_soa, body_update
 from dem.kernels.bonds import bond_forces
-from dem.kernels.integrate import _spin_kick, displacement2, kick_drift
-from dem.kernels.neighbours import build_pair_list, build_wall_list, carry_history, work_chunks
+from dem.kernels.integrate import _spin_kick, kick_drift, set_half_skins, skin_used2
+from dem.kernels.neighbours import (build_pair_list_skins, build_wall_list_skins, carry_history,
+                                    work_chunks)
 from dem.kernels.prefetch import prefetch_row
 from dem.kernels.walls import (WALL_ACTIVE, WALL_ANCHOR, WALL_ANGLE, WALL_DISP, WALL_OMEGA,
                                WALL_VEL, WALL_ROTATED, closest_point_called, rotate_to_world,
@@ -430,7 +431,7 @@ def particle_update(mode, pos, vel, omg, rad, mass, inertia, mat, force, torque,
             pos[i, 0] += dt * vel[i, 0]
             pos[i, 1] += dt * vel[i, 1]
             pos[i, 2] += dt * vel[i, 2]
-            d2 = displacement2(pos, pos_build, i)
+            d2 = skin_used2(pos, pos_build, i)
             if d2 > dmax2:
                 dmax2 = d2
         counts[c, 1] = nwall
@@ -438,7 +439,8 @@ def particle_update(mode, pos, vel, omg, rad, mass, inertia, mat, force, torque,
 
 
 @njit(cache=True, error_model="numpy")
-def advance(nsteps, t, dt, forces_valid, gravity, skin, pos, vel, omg, rad, mass, inertia,
+def advance(nsteps, t, dt, forces_valid, gravity, skin, skin_steps, pos, vel, omg, rad, mass,
+            inertia,
             mat, force, torque, rollm, table, start, nbr, hist, hroll, pos_build, etype, eparam,
             ewall, wstate, wmat, wvel_t, wvel_v, wnseg, wremove, waxis, womega, wextent,
             wbuild, wstart, welem, wslot, wnslot, whist, whroll, wforce, wtorque, nthreads, need_hroll,
@@ -446,6 +448,14 @@ def advance(nsteps, t, dt, forces_valid, gravity, skin, pos, vel, omg, rad, mass
             roff,
             bd_i, bd_j, bd_par, bd_state, bd_flag, bd_time):
     """Advance nsteps steps of dt seconds from time t; returns the (possibly rebuilt) lists.
+
+    The lists hold the pairs within r_i + r_j + h_i + h_j and the wall elements within r_i +
+    2 h_i, h_i a sphere's half skin, set at each build: its speed times skin_steps steps,
+    between skin / 2 and skin (skin_steps = 0: skin / 2 for every sphere).  A seed falling
+    fast then takes a wider skin of its own, and the lists last longer than if every sphere
+    had to wait for the fastest.  pos_build (N, 4) holds each sphere's position at the build
+    and 1 / h_i^2; the lists are rebuilt when some sphere has moved its h_i, or a wall so far
+    that it could reach a sphere (the displacement trackers give max (d_i / h_i)^2).
 
     stats (out, float64): [0] pair contacts, [1] wall contacts at the last step,
     [2] list rebuilds during the call.  body ... rel: the clumps (see kernels/bodies.py);
@@ -459,6 +469,8 @@ def advance(nsteps, t, dt, forces_valid, gravity, skin, pos, vel, omg, rad, mass
     for i in range(n):
         if rad[i] > rmax:
             rmax = rad[i]
+    h0 = 0.5 * skin
+    half = np.full(n, h0)
     nbuf = nthreads
     ftbuf = np.zeros((nbuf, n, 8))
     dirty = np.zeros((nbuf, (n >> BLOCK_SHIFT) + 1), np.uint8)
@@ -493,10 +505,14 @@ def advance(nsteps, t, dt, forces_valid, gravity, skin, pos, vel, omg, rad, mass
                                 pos, vel, omg, force, torque, rollm, pos_build, bmaxdisp)
             update_walls(t, dt, wstate, wvel_t, wvel_v, wnseg, wremove, waxis, womega)
             t += dt
-        dmax = math.sqrt(max(maxdisp.max(), bmaxdisp.max()))
+        # rho: the largest displacement since the build in half skins.  A pair not listed was
+        # h_i + h_j apart at the build; a wall element not listed, 2 h_i (h_i >= h0)
+        rho = math.sqrt(max(maxdisp.max(), bmaxdisp.max()))
         wshift = wall_shift(wstate, wbuild, wextent) if nw > 0 else 0.0
-        if step < 0 or max(2.0 * dmax, dmax + wshift) > skin:
-            new_start, new_nbr = build_pair_list(pos, rad, skin, rmax, body)
+        if step < 0 or max(2.0 * rho, rho + wshift / h0) > 2.0:
+            if skin_steps > 0.0:
+                set_half_skins(vel, skin, skin_steps * dt, half)
+            new_start, new_nbr = build_pair_list_skins(pos, rad, half, skin, rmax, body)
             new_hist = np.zeros((new_nbr.shape[0], 3))
             carry_history(start, nbr, hist, new_start, new_nbr, new_hist)
             if has_hroll:
@@ -504,8 +520,11 @@ def advance(nsteps, t, dt, forces_valid, gravity, skin, pos, vel, omg, rad, mass
                 carry_history(start, nbr, hroll, new_start, new_nbr, new_hroll)
                 hroll = new_hroll
             start, nbr, hist = new_start, new_nbr, new_hist
-            wstart, welem = build_wall_list(pos, rad, skin, etype, eparam, ewall, wstate)
-            pos_build[:, :] = pos
+            wstart, welem = build_wall_list_skins(pos, rad, half, etype, eparam, ewall, wstate)
+            for i in range(n):
+                for d in range(3):
+                    pos_build[i, d] = pos[i, d]
+                pos_build[i, 3] = 1.0 / (half[i] * half[i])
             for w in range(nw):
                 wbuild[w, 0] = wstate[w, WALL_DISP]
                 wbuild[w, 1] = wstate[w, WALL_DISP + 1]

@@ -7,12 +7,27 @@ from numba import njit, prange
 
 
 @njit(inline="always")
-def displacement2(pos, pos_build, i):
-    """Squared displacement (m^2) of particle i since the last list build."""
+def skin_used2(pos, pos_build, i):
+    """(d_i / h_i)^2: particle i's displacement since the last list build in its half skin
+    h_i (pos_build (N, 4): the position at the build and 1 / h_i^2)."""
     ex = pos[i, 0] - pos_build[i, 0]
     ey = pos[i, 1] - pos_build[i, 1]
     ez = pos[i, 2] - pos_build[i, 2]
-    return ex * ex + ey * ey + ez * ez
+    return (ex * ex + ey * ey + ez * ez) * pos_build[i, 3]
+
+
+HALF_SKIN_MAX = 2.0     # the widest half skin, in skins
+
+
+@njit(cache=True, error_model="numpy", parallel=True)
+def set_half_skins(vel, skin, horizon, half):
+    """Each sphere's half skin for the next lists: the distance it covers at its present
+    speed in horizon seconds, between skin / 2 and HALF_SKIN_MAX skins."""
+    h0 = 0.5 * skin
+    hmax = HALF_SKIN_MAX * skin
+    for i in prange(vel.shape[0]):
+        h = math.sqrt(vel[i, 0] ** 2 + vel[i, 1] ** 2 + vel[i, 2] ** 2) * horizon
+        half[i] = min(max(h, h0), hmax)
 
 
 @njit(inline="always")
@@ -53,7 +68,7 @@ def kick_drift(pos, vel, omg, mass, inertia, force, torque, rollm, dt, pchunks, 
             for d in range(3):
                 vel[i, d] += force[i, d] * im
                 pos[i, d] += dt * vel[i, d]
-            d2 = displacement2(pos, pos_build, i)
+            d2 = skin_used2(pos, pos_build, i)
             if d2 > dmax2:
                 dmax2 = d2
         maxdisp[c] = dmax2

@@ -9,6 +9,8 @@ Bit-reproducibility: rows are built per particle and sorted, so the list does no
 the number of threads.
 """
 
+import math
+
 import numpy as np
 from numba import njit, prange
 
@@ -75,14 +77,15 @@ ROW_CAPACITY = 24   # hits per particle in the one-sweep build (more: sweep agai
 
 
 @njit(cache=True, error_model="numpy")
-def _cell_sorted(pos, rad, body, cell, order):
-    """Positions, radii, clumps and cells in cell order (structure of arrays): the sweep then
-    reads each cell's particles from consecutive memory."""
+def _cell_sorted(pos, rad, half, body, cell, order):
+    """Positions, radii, half skins, clumps and cells in cell order (structure of arrays):
+    the sweep then reads each cell's particles from consecutive memory."""
     n = order.shape[0]
     xs = np.empty(n)
     ys = np.empty(n)
     zs = np.empty(n)
     rs = np.empty(n)
+    hs = np.empty(n)
     bs = np.empty(n, np.int64)
     cs = np.empty(n, np.int64)
     for m in range(n):
@@ -91,22 +94,31 @@ def _cell_sorted(pos, rad, body, cell, order):
         ys[m] = pos[j, 1]
         zs[m] = pos[j, 2]
         rs[m] = rad[j]
+        hs[m] = half[j]
         bs[m] = body[j]
         cs[m] = cell[j]
-    return xs, ys, zs, rs, bs, cs
+    return xs, ys, zs, rs, hs, bs, cs
 
 
 @njit(cache=True, error_model="numpy", parallel=True)
-def _scan_half(xs, ys, zs, rs, bs, skin, dims, cell_of, cstart, hits, nhit):
-    """Every pair within r_i + r_j + skin found once, in cell order m (the particles of cell c
-    are m = cstart[c] .. cstart[c + 1] - 1): particle m looks at the particles after it in
-    its own cell and at all those of the 13 cells that follow its cell in (z, y, x) order
-    (half of the 27-cell stencil; the other half finds m from the other side).  Cells next
-    to each other along x are consecutive in that order, so the 14 cells are 5 runs of
-    consecutive particles: the rest of the own cell and the cell at x + 1, and the rows
-    (y + 1, z), (y - 1, z + 1), (y, z + 1), (y + 1, z + 1) from x - 1 to x + 1.  The q found
-    (cell order, all > m) go to hits[m, :] as long as they fit; nhit[m] is the true number.
-    Members of one clump (bs[m] == bs[q] >= 0) are never paired.
+def _scan_half(xs, ys, zs, rs, hs, bs, skin, size, rmax, hmax, dims, cell_of, cstart, hits,
+               nhit):
+    """Every pair within r_i + r_j + h_i + h_j found once (h: each sphere's half skin, hs in
+    cell order; skin = 2 h0, h0 the smallest half skin, which most spheres have), in cell
+    order m (the particles of cell c are m = cstart[c] .. cstart[c + 1] - 1).
+
+    A sphere of half skin h0 looks at the particles after it in its own cell and at all
+    those of the 13 cells that follow its cell in (z, y, x) order (half of the 27-cell
+    stencil; the other half finds m from the other side), and pairs with those of half skin
+    h0 only: r_m + r_q + skin.  Cells next to each other along x are consecutive in that
+    order, so the 14 cells are 5 runs of consecutive particles: the rest of the own cell and
+    the cell at x + 1, and the rows (y + 1, z), (y - 1, z + 1), (y, z + 1), (y + 1, z + 1)
+    from x - 1 to x + 1.  A sphere of a wider skin (a fast one) reaches past the
+    neighbouring cells: it looks at every cell within its reach (size: the cell size; rmax,
+    hmax: the largest radius and half skin), pairs with every sphere of half skin h0 and
+    with those of wider skins after it.  So each pair is found once.  The q found (cell
+    order) go to hits[m, :] as long as they fit; nhit[m] is the true number.  Members of
+    one clump (bs[m] == bs[q] >= 0) are never paired.
 
     hits has one spare column: every sphere tried is written at hits[m, min(k, cap)] and k
     counts the hits, so the loop has no branch on the test (a hit among the spheres tried is
@@ -116,17 +128,36 @@ def _scan_half(xs, ys, zs, rs, bs, skin, dims, cell_of, cstart, hits, nhit):
     loads; the measured sweep took half as long again)."""
     n = xs.shape[0]
     cap = hits.shape[1] - 1
+    h0 = 0.5 * skin
     nx, ny, nz = dims[0], dims[1], dims[2]
     for m in prange(n):
         c = cell_of[m]
         cx = c % nx
         cy = (c // nx) % ny
         cz = c // (nx * ny)
-        xi, yi, zi, ri = xs[m], ys[m], zs[m], rs[m]
+        xi, yi, zi, ri, hi = xs[m], ys[m], zs[m], rs[m], hs[m]
         bi = bs[m]
+        k = 0
+        if hi > h0:
+            um = np.uint64(m)
+            w = int(math.ceil((ri + rmax + hi + hmax) / size))
+            x0 = max(cx - w, 0)
+            x1 = min(cx + w, nx - 1)
+            for z in range(max(cz - w, 0), min(cz + w + 1, nz)):
+                for y in range(max(cy - w, 0), min(cy + w + 1, ny)):
+                    row = (z * ny + y) * nx
+                    for q in range(np.uint64(cstart[row + x0]), np.uint64(cstart[row + x1 + 1])):
+                        ex = xs[q] - xi
+                        ey = ys[q] - yi
+                        ez = zs[q] - zi
+                        cut = ri + rs[q] + hi + hs[q]
+                        hits[m, np.uint64(min(k, cap))] = q
+                        k += ((ex * ex + ey * ey + ez * ez < cut * cut)
+                              & ((bi < 0) | (bs[q] != bi)) & ((hs[q] <= h0) | (q > um)))
+            nhit[m] = k
+            continue
         x0 = cx - 1 if cx > 0 else 0
         x1 = cx + 1 if cx + 1 < nx else nx - 1
-        k = 0
         for r in range(5):
             if r == 0:
                 a = m + 1
@@ -145,7 +176,8 @@ def _scan_half(xs, ys, zs, rs, bs, skin, dims, cell_of, cstart, hits, nhit):
                 ez = zs[q] - zi
                 cut = ri + rs[q] + skin
                 hits[m, np.uint64(min(k, cap))] = q
-                k += (ex * ex + ey * ey + ez * ez < cut * cut) & ((bi < 0) | (bs[q] != bi))
+                k += ((ex * ex + ey * ey + ez * ez < cut * cut) & ((bi < 0) | (bs[q] != bi))
+                      & (hs[q] <= h0))
         nhit[m] = k
 
 
@@ -187,22 +219,34 @@ def _sort_rows(start, nbr):
 def build_pair_list(pos, rad, skin, rmax, body):
     """Half neighbour list (start (N+1,), nbr (M,)) of pairs closer than r_i + r_j + skin;
     body (N,) int64: the clump of each sphere (-1 free), members of one clump not paired.
-    Row i holds the j > i, sorted.  The cell sweep finds each pair once, reading the
-    particles in cell order (:func:`_scan_half`), then the pairs go to the row of their lower
-    index in parallel (:func:`_to_rows`).  The lists do not depend on the thread count
-    (rows sorted)."""
+    Row i holds the j > i, sorted.  The lists do not depend on the thread count (rows
+    sorted).  :func:`build_pair_list_skins` with every half skin skin / 2."""
+    return build_pair_list_skins(pos, rad, np.full(pos.shape[0], 0.5 * skin), skin, rmax, body)
+
+
+@njit(cache=True, error_model="numpy")
+def build_pair_list_skins(pos, rad, half, skin, rmax, body):
+    """Half neighbour list (start (N+1,), nbr (M,)) of pairs closer than r_i + r_j + h_i +
+    h_j, h = half (N,) each sphere's half skin, at least skin / 2; body (N,) int64: the
+    clump of each sphere (-1 free), members of one clump not paired.  Row i holds the j > i,
+    sorted.  The cell sweep finds each pair once, reading the particles in cell order
+    (:func:`_scan_half`: cells of 2 rmax + skin), then the pairs go to the row of their
+    lower index in parallel (:func:`_to_rows`).  The lists do not depend on the thread
+    count (rows sorted)."""
     n = pos.shape[0]
     start = np.zeros(n + 1, np.int64)
     if n == 0:
         return start, np.empty(0, np.int64)
     size, lo, dims = _grid(pos, 2.0 * rmax + skin)
     cell, cstart, order = _bin(pos, size, lo, dims)
-    xs, ys, zs, rs, bs, cell_of = _cell_sorted(pos, rad, body, cell, order)
+    xs, ys, zs, rs, hs, bs, cell_of = _cell_sorted(pos, rad, half, body, cell, order)
+    hmax = half.max()
     nhit = np.empty(n, np.int64)
     cap = ROW_CAPACITY
     while True:
         hits = np.empty((n, cap + 1), np.int64)
-        _scan_half(xs, ys, zs, rs, bs, skin, dims, cell_of, cstart, hits, nhit)
+        _scan_half(xs, ys, zs, rs, hs, bs, skin, size, rmax, hmax, dims, cell_of, cstart, hits,
+                   nhit)
         need = nhit.max()
         if need <= cap:
             break
@@ -270,15 +314,15 @@ WALL_ROW_CAPACITY = 16   # wall candidates per particle in the one-pass build (m
 
 
 @njit(cache=True, error_model="numpy", parallel=True)
-def _scan_walls(pos, rad, skin, etype, eparam, ewall, wstate, box, hits, nhit):
-    """Per particle, the elements of active walls within radius + skin: the first
-    hits.shape[1] of them to hits[i, :], their true number to nhit[i]."""
+def _scan_walls(pos, rad, half, etype, eparam, ewall, wstate, box, hits, nhit):
+    """Per particle, the elements of active walls within radius + 2 h (h = half[i], its half
+    skin): the first hits.shape[1] of them to hits[i, :], their true number to nhit[i]."""
     n = pos.shape[0]
     ne = etype.shape[0]
     cap = hits.shape[1]
     for i in prange(n):
         k = 0
-        cut = rad[i] + skin
+        cut = rad[i] + 2.0 * half[i]
         for e in range(ne):
             w = ewall[e]
             if wstate[w, WALL_ACTIVE] == 0.0:
@@ -298,8 +342,17 @@ def _scan_walls(pos, rad, skin, etype, eparam, ewall, wstate, box, hits, nhit):
 @njit(cache=True, error_model="numpy")
 def build_wall_list(pos, rad, skin, etype, eparam, ewall, wstate):
     """Per particle (CSR), the wall elements of active walls within radius + skin, in
-    element order.  One sweep into rows of a fixed capacity (min(elements, 16)), again
-    wider if a particle has more candidates (the geometry tests are the cost)."""
+    element order: :func:`build_wall_list_skins` with every half skin skin / 2."""
+    return build_wall_list_skins(pos, rad, np.full(pos.shape[0], 0.5 * skin), etype, eparam,
+                                 ewall, wstate)
+
+
+@njit(cache=True, error_model="numpy")
+def build_wall_list_skins(pos, rad, half, etype, eparam, ewall, wstate):
+    """Per particle (CSR), the wall elements of active walls within radius + 2 h, h = half
+    (N,) its half skin, in element order.  One sweep into rows of a fixed capacity
+    (min(elements, 16)), again wider if a particle has more candidates (the geometry tests
+    are the cost)."""
     n = pos.shape[0]
     start = np.zeros(n + 1, np.int64)
     box = element_boxes(etype, eparam)
@@ -307,7 +360,7 @@ def build_wall_list(pos, rad, skin, etype, eparam, ewall, wstate):
     nhit = np.zeros(n, np.int64)
     while True:
         hits = np.empty((n, cap), np.int64)
-        _scan_walls(pos, rad, skin, etype, eparam, ewall, wstate, box, hits, nhit)
+        _scan_walls(pos, rad, half, etype, eparam, ewall, wstate, box, hits, nhit)
         need = nhit.max() if n > 0 else 0
         if need <= cap:
             break

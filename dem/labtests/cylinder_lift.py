@@ -89,7 +89,7 @@ SETTINGS: dict[str, Setting] = {
     "fill_time_cap": Setting(1.5, "s", "longest simulated time for the fill to settle"),
     "pile_time_cap": Setting(2.0, "s", "longest simulated time for the pile to settle"),
     **common("pour_solid_fraction", "pixel_size", "azimuths", "apex_exclude", "toe_exclude",
-             "skin_factor", "sort_interval", "threads"),
+             "skin_factor", "skin_steps", "sort_interval", "threads"),
     **contact_settings(STUDY_A),
 }
 
@@ -191,6 +191,7 @@ class CylinderLift(SettingsMixin):
         tube = sim.add_wall(dem.Cylinder(radius=R, height=max(s["cylinder_height"], z_top + 0.01),
                                          base=(0.0, 0.0, 0.0)), steel, name="cylinder")
         sim.skin = s["skin_factor"] * float(np.min(sim.radii))
+        sim.skin_steps = s["skin_steps"]
         dt = sim.set_time_step(s["time_step_fraction"])
         sort_while_running(sim, s["sort_interval"])
         settle = dict(rms_speed=s["settle_speed"], check_every=s["check_interval"])

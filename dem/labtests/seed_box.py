@@ -176,7 +176,7 @@ SETTINGS: dict[str, Setting] = {
     **common("pour_solid_fraction", "pixel_size", "azimuths", "apex_exclude", "toe_exclude"),
     "crest_level": Setting(0.95, "-", "box slope: the crest is the last column within this "
                            "fraction of the fill height", hi=1.0),
-    **common("skin_factor", "sort_interval", "threads"),
+    **common("skin_factor", "skin_steps", "sort_interval", "threads"),
     **contact_settings(_B),
 }
 # The step.  The Rayleigh time of a clump's smallest member ignores that the member carries a
@@ -365,6 +365,7 @@ class SeedBox(SettingsMixin):
         z_wall = max(s["box_height"], z_top + 0.01)
         baffle, lay = self._walls(sim, wall, width, z_wall)
         sim.skin = s["skin_factor"] * float(np.min(sim.radii))
+        sim.skin_steps = s["skin_steps"]
         dt = sim.set_time_step(s["time_step_fraction"])
         sort_while_running(sim, s["sort_interval"])
         settle = dict(rms_speed=s["settle_speed"], check_every=s["check_interval"])

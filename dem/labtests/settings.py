@@ -28,6 +28,7 @@ from dem.contact.rolling import ROLLING_LAWS
 from dem.errors import DemInputError
 from dem.labtests.base import check_params
 from dem.labtests.sources import Source
+from dem.simulation import SKIN_STEPS as SIM_SKIN_STEPS
 
 
 def _check(test: str, name: str, value, lo=None, hi=None, lo_open=True, hi_open=False, unit=""):
@@ -188,6 +189,11 @@ def _frac(default, meaning, **kw):
 SKIN_FACTOR = Setting(1.0, "-", "fidelity: Verlet skin of the neighbour lists as a multiple of "
                       "the smallest element radius (wider: fewer list rebuilds while seeds fall "
                       "fast, more candidate pairs per step; no effect on the physics)", hi=10.0)
+SKIN_STEPS = Setting(SIM_SKIN_STEPS, "steps", "fidelity: a sphere moving fast when the "
+                     "neighbour lists are built takes its speed times this many steps as its own "
+                     "half skin, up to two skins (the lists last longer while a few seeds fall "
+                     "fast; no effect on the physics beyond rounding); 0: half the skin for "
+                     "every sphere", lo=0.0, hi=1e4, lo_open=False)
 # Particles renumbered along a space-filling curve (dem.Simulation.sort_spatially) this often:
 # a sort makes the steps of a mixed flow faster and costs about ten steps' time, so every
 # 0.02 s of simulated time (about 1,500 steps in Study B's seed box) it costs < 1 %.
@@ -234,6 +240,7 @@ COMMON: dict[str, Setting] = {
                            lo=0.0, hi=0.5, lo_open=False, hi_open=True),
     # performance
     "skin_factor": SKIN_FACTOR,
+    "skin_steps": SKIN_STEPS,
     "sort_interval": SORT_INTERVAL,
     "threads": Setting(1, "-", "Numba threads of the run (1: runs go in parallel processes, "
                        "and OpenMP threads spin on a shared machine; None: Numba's default)",

@@ -1,12 +1,14 @@
-"""Verlet lists against O(N^2) references; history carried across rebuilds; the skin is a
-bookkeeping parameter that does not change the trajectory."""
+"""Verlet lists against O(N^2) references; history carried across rebuilds; the skin and
+the spheres' own skins (skin_steps) are bookkeeping parameters that do not change the
+trajectory."""
 import numpy as np
 import pytest
 
 import dem
 from dem.kernels import walls as kw
-from dem.kernels.neighbours import (balanced_chunks, build_pair_list, build_wall_list,
-                                    carry_history, work_chunks)
+from dem.kernels.neighbours import (balanced_chunks, build_pair_list, build_pair_list_skins,
+                                    build_wall_list, build_wall_list_skins, carry_history,
+                                    work_chunks)
 
 
 def _free(n):
@@ -95,6 +97,48 @@ def test_crowded_cells_clumps_and_threads_give_the_brute_force_list():
     assert any(body[i] >= 0 and body[j] >= 0 for i, j in got)              # clumps do meet
     for a, b in zip(lists[0], lists[1]):
         np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_per_sphere_skins_give_the_brute_force_list(threads):
+    """Spheres with their own half skins h (fast ones wider than skin / 2, reaching past the
+    neighbouring cells): every pair within r_i + r_j + h_i + h_j, once, clump members never
+    paired, on either thread count; the wall list within r_i + 2 h_i."""
+    import numba
+    rng = np.random.default_rng(21)
+    pos, rad = random_spheres(500, seed=13)
+    skin = 4e-4
+    half = np.full(len(pos), 0.5 * skin)
+    fast = rng.choice(len(pos), 60, replace=False)
+    half[fast] = rng.uniform(0.5 * skin, skin, size=60)
+    half[fast[:10]] = skin                       # the widest: both of a pair may be fast
+    body = np.full(len(pos), -1, np.int64)
+    for b, first in enumerate(range(200, 320, 3)):
+        body[first:first + 3] = b
+        pos[first + 1:first + 3] = pos[first] + rng.uniform(-1e-3, 1e-3, size=(2, 3))
+    d = np.linalg.norm(pos[:, None] - pos[None], axis=2)
+    near = np.triu(d < rad[:, None] + rad[None] + half[:, None] + half[None], k=1)
+    want = {(int(i), int(j)) for i, j in zip(*np.nonzero(near))
+            if body[i] < 0 or body[i] != body[j]}
+    old = numba.get_num_threads()
+    try:
+        numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
+        start, nbr = build_pair_list_skins(pos, rad, half, skin, rad.max(), body)
+    finally:
+        numba.set_num_threads(old)
+    got = csr_pairs(start, nbr)
+    assert got == want and len(nbr) == len(want)      # each pair once
+    fast_set = set(fast.tolist())
+    assert sum(1 for i, j in got if i in fast_set and j in fast_set) > 0
+    wider = {p for p in got if d[p] > rad[p[0]] + rad[p[1]] + skin}
+    assert len(wider) > 20                  # pairs only a fast sphere's skin reaches
+    assert got >= csr_pairs(*build_pair_list(pos, rad, skin, rad.max(), body))
+
+    floor = dem.Plane(point=(0, 0, 0.001), normal=(0, 0, 1))
+    etype, eparam, ewall, wstate = _wall_table([floor])
+    ws, we = build_wall_list_skins(pos, rad, half, etype, eparam, ewall, wstate)
+    listed = np.flatnonzero(np.diff(ws) > 0)
+    np.testing.assert_array_equal(listed, np.flatnonzero(pos[:, 2] - 0.001 < rad + 2 * half))
 
 
 def test_carry_history_keeps_surviving_pairs_and_zeros_new_ones():
@@ -189,8 +233,8 @@ def test_wall_list_matches_brute_force_distances():
     assert all(3 not in s for s in got)
 
 
-def _pour(skin, nsteps=400):
-    sim = dem.Simulation(gravity=(0.0, 0.0, -9.81), skin=skin, threads=1)
+def _pour(skin, nsteps=400, skin_steps=0.0):
+    sim = dem.Simulation(gravity=(0.0, 0.0, -9.81), skin=skin, threads=1, skin_steps=skin_steps)
     m = sim.add_material("soft", density=1000.0, shear_modulus=1e6, poisson=0.3)
     sim.set_interaction(m, m, restitution=0.3, friction=0.5)
     sim.add_wall(dem.Plane(point=(0, 0, 0), normal=(0, 0, 1)), m)
@@ -220,3 +264,23 @@ def test_skin_does_not_change_the_trajectory():
                                atol=1e-12 * np.abs(a.velocities).max())
     # and the particles did move in those steps (the comparison is not of a still state)
     assert np.linalg.norm(a.positions - a.initial, axis=1).max() > 5e-4
+
+
+def test_per_sphere_skins_keep_the_trajectory_bit_for_bit_with_fewer_rebuilds():
+    """skin_steps gives the fast spheres wider skins of their own: the lists are rebuilt
+    less often and every touching pair is still in them, in the same order, so on one
+    thread the trajectory is the same to the bit (on more threads the work split moves with
+    the rebuilds, and with it the rounding of the force sums)."""
+    a = _pour(skin=1e-4, nsteps=1500, skin_steps=0.0)
+    b = _pour(skin=1e-4, nsteps=1500, skin_steps=50.0)
+    assert b.stats.rebuilds < 0.7 * a.stats.rebuilds
+    assert a.contacts_seen == b.contacts_seen and max(a.contacts_seen) > 0
+    np.testing.assert_array_equal(b.positions, a.positions)
+    np.testing.assert_array_equal(b.velocities, a.velocities)
+    np.testing.assert_array_equal(b.angular_velocities, a.angular_velocities)
+
+
+@pytest.mark.parametrize("bad", [-1.0, float("nan"), float("inf")])
+def test_skin_steps_must_be_a_finite_number_of_steps(bad):
+    with pytest.raises(dem.DemInputError, match="skin_steps"):
+        dem.Simulation(skin_steps=bad)
