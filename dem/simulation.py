@@ -116,8 +116,8 @@ class Simulation:
 
     gravity: (3,) m/s^2.  skin: Verlet skin of the neighbour lists (m); default half the
     smallest particle radius at the first run.  skin_steps: at each list build a sphere
-    takes half the skin, or if it moves fast its speed times this many steps, up to the
-    whole skin, as its own share of the skin (0: half the skin for every sphere); the
+    takes half the skin, or if it moves fast its speed times this many steps, up to two
+    skins, as its own share of the skin (0: half the skin for every sphere); the
     lists then last longer while a few seeds fall fast, and the forces are the same (the
     lists hold every touching pair either way).  contact_model: a :class:`ContactModel`;
     the rolling law may instead be named per interaction (all must agree).  threads: number

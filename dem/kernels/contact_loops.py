@@ -26,9 +26,9 @@ from dem.contact.tangential import history as tangential_law  # slot: tangential
 from dem.contact.rolling import cdt as rolling_law  # slot: rolling
 from dem.kernels.bodies import body_aos, body_chunks, body_soa, body_update
 from dem.kernels.bonds import bond_forces
-from dem.kernels.integrate import _spin_kick, kick_drift, set_half_skins, skin_used2
+from dem.kernels.integrate import _spin_kick, kick_drift, skin_used2
 from dem.kernels.neighbours import (build_pair_list_skins, build_wall_list_skins, carry_history,
-                                    work_chunks)
+                                    set_half_skins, work_chunks)
 from dem.kernels.prefetch import prefetch_row
 from dem.kernels.walls import (WALL_ACTIVE, WALL_ANCHOR, WALL_ANGLE, WALL_DISP, WALL_OMEGA,
                                WALL_VEL, WALL_ROTATED, closest_point_called, rotate_to_world,
@@ -440,9 +440,9 @@ def particle_update(mode, pos, vel, omg, rad, mass, inertia, mat, force, torque,
 
 @njit(cache=True, error_model="numpy")
 def advance(nsteps, t, dt, forces_valid, gravity, skin, skin_steps, pos, vel, omg, rad, mass,
-            inertia,
-            mat, force, torque, rollm, table, start, nbr, hist, hroll, pos_build, etype, eparam,
-            ewall, wstate, wmat, wvel_t, wvel_v, wnseg, wremove, waxis, womega, wextent,
+            inertia, mat, force, torque, rollm, table, start, nbr, hist, hroll, pos_build,
+            etype, eparam, ewall, wstate, wmat, wvel_t, wvel_v, wnseg, wremove, waxis, womega,
+            wextent,
             wbuild, wstart, welem, wslot, wnslot, whist, whroll, wforce, wtorque, nthreads, need_hroll,
             stats, body, brange, bpos, bvel, bang, bquat, bmass, binert, bforce, btorque, broll, rel,
             roff,
@@ -451,11 +451,12 @@ def advance(nsteps, t, dt, forces_valid, gravity, skin, skin_steps, pos, vel, om
 
     The lists hold the pairs within r_i + r_j + h_i + h_j and the wall elements within r_i +
     2 h_i, h_i a sphere's half skin, set at each build: its speed times skin_steps steps,
-    between skin / 2 and skin (skin_steps = 0: skin / 2 for every sphere).  A seed falling
-    fast then takes a wider skin of its own, and the lists last longer than if every sphere
-    had to wait for the fastest.  pos_build (N, 4) holds each sphere's position at the build
-    and 1 / h_i^2; the lists are rebuilt when some sphere has moved its h_i, or a wall so far
-    that it could reach a sphere (the displacement trackers give max (d_i / h_i)^2).
+    between skin / 2 and two skins (neighbours.set_half_skins; skin_steps = 0: skin / 2 for
+    every sphere).  A seed falling fast then takes a wider skin of its own, and the lists last
+    longer than if every sphere had to wait for the fastest.  pos_build (N, 4) holds each
+    sphere's position at the build and 1 / h_i^2; the lists are rebuilt when some sphere has
+    moved its h_i, or a wall so far that it could reach a sphere (the displacement trackers
+    give max (d_i / h_i)^2).
 
     stats (out, float64): [0] pair contacts, [1] wall contacts at the last step,
     [2] list rebuilds during the call.  body ... rel: the clumps (see kernels/bodies.py);

@@ -16,20 +16,6 @@ def skin_used2(pos, pos_build, i):
     return (ex * ex + ey * ey + ez * ez) * pos_build[i, 3]
 
 
-HALF_SKIN_MAX = 2.0     # the widest half skin, in skins
-
-
-@njit(cache=True, error_model="numpy", parallel=True)
-def set_half_skins(vel, skin, horizon, half):
-    """Each sphere's half skin for the next lists: the distance it covers at its present
-    speed in horizon seconds, between skin / 2 and HALF_SKIN_MAX skins."""
-    h0 = 0.5 * skin
-    hmax = HALF_SKIN_MAX * skin
-    for i in prange(vel.shape[0]):
-        h = math.sqrt(vel[i, 0] ** 2 + vel[i, 1] ** 2 + vel[i, 2] ** 2) * horizon
-        half[i] = min(max(h, h0), hmax)
-
-
 @njit(inline="always")
 def _spin_kick(wx, wy, wz, tx, ty, tz, mroll, ii):
     """Half kick of a sphere's spin: by the torque (tx, ty, tz), then by the type-A rolling

@@ -17,6 +17,18 @@ from numba import njit, prange
 from dem.kernels.walls import WALL_ACTIVE, closest_point_called, element_boxes, to_wall_frame
 
 MAX_CELLS = 1 << 22
+HALF_SKIN_MAX = 2.0     # the widest half skin a fast sphere takes, in skins
+
+
+@njit(cache=True, error_model="numpy", parallel=True)
+def set_half_skins(vel, skin, horizon, half):
+    """Each sphere's half skin for the next lists: the distance it covers at its present
+    speed in horizon seconds, between skin / 2 and HALF_SKIN_MAX skins."""
+    h0 = 0.5 * skin
+    hmax = HALF_SKIN_MAX * skin
+    for i in prange(vel.shape[0]):
+        h = math.sqrt(vel[i, 0] ** 2 + vel[i, 1] ** 2 + vel[i, 2] ** 2) * horizon
+        half[i] = min(max(h, h0), hmax)
 
 
 @njit(cache=True, error_model="numpy")

@@ -111,7 +111,7 @@ def test_per_sphere_skins_give_the_brute_force_list(threads):
     half = np.full(len(pos), 0.5 * skin)
     fast = rng.choice(len(pos), 60, replace=False)
     half[fast] = rng.uniform(0.5 * skin, skin, size=60)
-    half[fast[:10]] = skin                       # the widest: both of a pair may be fast
+    half[fast[:10]] = 2.0 * skin                 # the widest: both of a pair may be fast
     body = np.full(len(pos), -1, np.int64)
     for b, first in enumerate(range(200, 320, 3)):
         body[first:first + 3] = b
