@@ -3,10 +3,11 @@
 
 The seed box (preset ``full``, seed 1) is run through its fill and ``--flow`` seconds past the
 pull; on that state each part of a rebuild is timed (mean over ``--reps`` calls, after one
-untimed call): the pair list (:func:`dem.kernels.neighbours.build_pair_list`, and inside it
-the grid, the binning, the cell-ordered copy and the cell sweep), the carried contact
-history, the wall list and the threads' work split.  It also prints how many spheres the
-sweep tries per sphere against the pairs it finds.  Command line::
+untimed call): the pair list (:func:`dem.kernels.neighbours.build_pair_list_skins`, with the
+half skins the run takes at a build, and inside it the grid, the binning, the cell-ordered
+copy and the cell sweep), the carried contact history, the wall list and the threads' work
+split.  It also prints how many spheres the sweep tries per sphere against the pairs it
+finds, and the pair list with every sphere at half the skin.  Command line::
 
     .venv/bin/python benchmarks/bench_list_build.py --threads 1
     .venv/bin/python benchmarks/bench_list_build.py --threads 2 --flow 0.3
@@ -102,27 +103,40 @@ def main(argv=None):
             out = f(*args)
         return (time.perf_counter() - t) / a.reps * 1e3, out
 
-    ms_list, (start, nbr) = timed(neighbours.build_pair_list, pos, rad, skin, rmax, body)
+    # the half skins the run itself takes at a build (Simulation.skin_steps), and the same
+    # build with every sphere at half the skin, for comparison
+    half = np.full(n, 0.5 * skin)
+    if sim.skin_steps > 0:
+        neighbours.set_half_skins(sim._vel, skin, sim.skin_steps * sim.time_step, half)
+    nfast = int((half > 0.5 * skin).sum())
+    ms_uniform, (_, nbr0) = timed(neighbours.build_pair_list, pos, rad, skin, rmax, body)
+    ms_list, (start, nbr) = timed(neighbours.build_pair_list_skins, pos, rad, half, skin, rmax,
+                                  body)
     hist = np.zeros((nbr.shape[0], 3))
     ms_hist, _ = timed(neighbours.carry_history, start, nbr, hist, start, nbr, np.zeros_like(hist))
-    ms_wall, (wstart, _) = timed(neighbours.build_wall_list, pos, rad, skin, sim._etype,
+    ms_wall, (wstart, _) = timed(neighbours.build_wall_list_skins, pos, rad, half, sim._etype,
                                  sim._eparam, sim._ewall, sim._wstate)
     ms_split, _ = timed(neighbours.work_chunks, pos, rad, start, nbr, wstart, a.threads)
     size, lo, dims = neighbours._grid(pos, 2.0 * rmax + skin)
     ms_grid, _ = timed(neighbours._grid, pos, 2.0 * rmax + skin)
     ms_bin, (cell, cstart, order) = timed(neighbours._bin, pos, size, lo, dims)
-    ms_sort, (xs, ys, zs, rs, bs, cell_of) = timed(neighbours._cell_sorted, pos, rad, body, cell, order)
+    ms_sort, (xs, ys, zs, rs, hs, bs, cell_of) = timed(neighbours._cell_sorted, pos, rad, half,
+                                                       body, cell, order)
     hits = np.empty((n, neighbours.ROW_CAPACITY + 1), np.int64)   # one spare column
     nhit = np.empty(n, np.int64)
-    ms_sweep, _ = timed(neighbours._scan_half, xs, ys, zs, rs, bs, skin, dims, cell_of, cstart,
-                        hits, nhit)
+    ms_sweep, _ = timed(neighbours._scan_half, xs, ys, zs, rs, hs, bs, skin, size, rmax,
+                        half.max(), dims, cell_of, cstart, hits, nhit)
     tried = _candidates(cell_of, cstart, dims) / n
     total = ms_list + ms_hist + ms_wall + ms_split
     print(f"rebuild {total:.2f} ms: pair list {ms_list:.2f} ms, history {ms_hist:.2f}, wall list "
           f"{ms_wall:.2f} ({sim._etype.shape[0]} elements), work split {ms_split:.2f}")
     print(f"  pair list: grid {ms_grid:.2f} ms, binning {ms_bin:.2f}, cell-ordered copy "
-          f"{ms_sort:.2f}, cell sweep {ms_sweep:.2f} ({tried:.1f} spheres tried a sphere, "
-          f"{nbr.shape[0] / n:.2f} pairs found), the rest {ms_list - ms_grid - ms_bin - ms_sort - ms_sweep:.2f}")
+          f"{ms_sort:.2f}, cell sweep {ms_sweep:.2f} ({tried:.1f} spheres tried a sphere by the "
+          f"half stencil, {nbr.shape[0] / n:.2f} pairs found), the rest "
+          f"{ms_list - ms_grid - ms_bin - ms_sort - ms_sweep:.2f}")
+    print(f"  {nfast} spheres with a half skin of their own (skin_steps {sim.skin_steps:g}); "
+          f"every sphere at half the skin: pair list {ms_uniform:.2f} ms, "
+          f"{nbr0.shape[0] / n:.2f} pairs")
 
 
 if __name__ == "__main__":

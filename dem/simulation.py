@@ -134,9 +134,7 @@ class Simulation:
         if skin is not None and not (float(skin) > 0):
             raise DemInputError(f"skin = {skin!r} must be > 0 (m)")
         self.skin = None if skin is None else float(skin)
-        if not (float(skin_steps) >= 0 and math.isfinite(float(skin_steps))):
-            raise DemInputError(f"skin_steps = {skin_steps!r} must be >= 0 (steps)")
-        self.skin_steps = float(skin_steps)
+        self.skin_steps = skin_steps
         self._model = contact_model
         self._model_from_interaction: str | None = None
         self.threads = threads
@@ -508,6 +506,22 @@ class Simulation:
         z = _finite_height(z, "remove_below: z = {!r} must be a finite height (m)")
         free = (self._body < 0) & (self._pos[:, 2] < z)
         return self.remove(spheres=free, clumps=self._bpos[:, 2] < z)
+
+    @property
+    def skin_steps(self) -> float:
+        """How many steps of its speed a fast sphere's own share of the skin covers (see the
+        class docstring); 0: half the skin for every sphere."""
+        return self._skin_steps
+
+    @skin_steps.setter
+    def skin_steps(self, value):
+        try:
+            v = float(value)
+        except (TypeError, ValueError):
+            v = float("nan")
+        if not (v >= 0 and math.isfinite(v)):
+            raise DemInputError(f"skin_steps = {value!r} must be a finite number >= 0 (steps)")
+        self._skin_steps = v
 
     def sort_spatially(self, cell: float | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Renumber the particles along a space-filling (Morton) curve of cells `cell` wide

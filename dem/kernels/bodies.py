@@ -420,9 +420,8 @@ def body_update(bchunks, mode, dt, gravity, brange, S, K, D, M, flag, rel, roff,
     largest member (d / h)^2 since the last list build (integrate.skin_used2).  D's rolling
     row gets the sum of the members' type-A rolling resistance rollm (N m; a couple, no
     lever), applied by the type-A law after each kick of the angular momentum.  bchunks
-    (T + 1,): the bodies
-    of each thread (:func:`body_chunks`: those whose members the thread's particle chunk
-    holds).
+    (T + 1,): the bodies of each thread (:func:`body_chunks`: those whose members the
+    thread's particle chunk holds).
     """
     if mode != 3:
         _sum_loads(bchunks, gravity, brange, S, K, D, pos, force, torque, rollm)

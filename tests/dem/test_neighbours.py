@@ -280,7 +280,11 @@ def test_per_sphere_skins_keep_the_trajectory_bit_for_bit_with_fewer_rebuilds():
     np.testing.assert_array_equal(b.angular_velocities, a.angular_velocities)
 
 
-@pytest.mark.parametrize("bad", [-1.0, float("nan"), float("inf")])
+@pytest.mark.parametrize("bad", [-1.0, float("nan"), float("inf"), "many"])
 def test_skin_steps_must_be_a_finite_number_of_steps(bad):
     with pytest.raises(dem.DemInputError, match="skin_steps"):
         dem.Simulation(skin_steps=bad)
+    sim = dem.Simulation()
+    with pytest.raises(dem.DemInputError, match="skin_steps"):
+        sim.skin_steps = bad
+    assert sim.skin_steps == 50.0           # the refused value left nothing behind
