@@ -67,7 +67,7 @@ def _lever(roff, i, a, ux, uy, uz):
 
 @njit(cache=True, error_model="numpy", parallel=True)
 def pair_forces(pos, vel, omg, rad, mass, mat, start, nbr, hist, hroll, chunks, table,
-                dt, ftbuf, counts, cidx, crow, cgeo, roff, dirty):
+                dt, ftbuf, counts, cidx, crow, cgeo, roff, dirty, touched):
     """Forces and torques of every pair in contact, into per-chunk buffers ftbuf (T, N, 8):
     force in columns 0-2, torque in 3-5, the magnitude of the type-A rolling resistance in 6
     (applied by the integrator), 7 unused (one 64-byte line per particle and contact side).
@@ -81,7 +81,10 @@ def pair_forces(pos, vel, omg, rad, mass, mat, start, nbr, hist, hroll, chunks, 
     each sphere's offset from its clump's centre of mass (zero for a free sphere), for the
     lever of rolling friction.  dirty (T, N / 2**BLOCK_SHIFT + 1) uint8: chunk c sets
     dirty[c, i >> BLOCK_SHIFT] for every particle i it writes (cleared here first: the
-    per-particle pass has read and zeroed the blocks of the previous step).
+    per-particle pass has read and zeroed the blocks of the previous step).  touched (M,)
+    uint8: 1 where the list entry touched at the last evaluation (only such an entry can hold
+    a history), updated here; 1 for every entry of a new list (its first sweep then zeroes
+    the history of every entry not touching, which is zero already).
     """
     nchunk = chunks.shape[0] - 1
     has_hroll = hroll.shape[0] > 0
@@ -111,15 +114,15 @@ def pair_forces(pos, vel, omg, rad, mass, mat, start, nbr, hist, hroll, chunks, 
                 cgeo[m, 2] = dz
                 cgeo[m, 3] = d2
                 m += touching
-                # a contact that ended forgets its history (rare: one well-predicted branch)
-                stale = (hist[k, 0] != 0.0) | (hist[k, 1] != 0.0) | (hist[k, 2] != 0.0)
-                if has_hroll:
-                    stale |= (hroll[k, 0] != 0.0) | (hroll[k, 1] != 0.0) | (hroll[k, 2] != 0.0)
-                if stale & (not touching):
+                # a contact that ended forgets its history (rare: one well-predicted branch).
+                # A byte an entry says which can hold one: testing the history's three values
+                # instead read 24 bytes an entry and took 1.4 times as long for the sweep
+                if touched[k] > touching:
                     for d in range(3):
                         hist[k, d] = 0.0
                         if has_hroll:
                             hroll[k, d] = 0.0
+                touched[k] = touching
         counts[c, 0] = m - base
         for q in range(base, m):
             k = cidx[q]
@@ -491,6 +494,7 @@ def advance(nsteps, t, dt, forces_valid, gravity, skin, skin_steps, pos, vel, om
     cidx = np.empty(nbr.shape[0], np.int32)
     crow = np.empty(nbr.shape[0], np.int32)
     cgeo = np.empty((nbr.shape[0], 4))
+    touched = np.ones(nbr.shape[0], np.uint8)
     rebuilds = 0
     nbroken = 0
     has_hroll = need_hroll
@@ -538,11 +542,12 @@ def advance(nsteps, t, dt, forces_valid, gravity, skin, skin_steps, pos, vel, om
             cidx = np.empty(nbr.shape[0], np.int32)
             crow = np.empty(nbr.shape[0], np.int32)
             cgeo = np.empty((nbr.shape[0], 4))
+            touched = np.ones(nbr.shape[0], np.uint8)
             rebuilds += 1
         # the set-up evaluation (step -1) reads the contact history without advancing it
         dt_hist = 0.0 if step < 0 else dt
         pair_forces(pos, vel, omg, rad, mass, mat, start, nbr, hist, hroll, chunks, table,
-                    dt_hist, ftbuf, counts, cidx, crow, cgeo, roff, dirty)
+                    dt_hist, ftbuf, counts, cidx, crow, cgeo, roff, dirty, touched)
         if nbond > 0:
             nbroken += bond_forces(pos, vel, omg, rad, bd_i, bd_j, bd_par, bd_state, bd_flag,
                                    bd_time, dt_hist, t, ftbuf[0])

@@ -170,6 +170,55 @@ def test_two_threads_give_the_loads_of_one():
         assert np.abs(a - b).max() <= 1e-9 * np.abs(a).max() + 1e-15
 
 
+def _touching_entries(sim):
+    """For each entry of the pair list: whether its two spheres overlap now."""
+    start, nbr, pos, rad = sim._start, sim._nbr, sim.positions, sim._rad
+    rows = np.repeat(np.arange(len(start) - 1), np.diff(start))
+    d = np.linalg.norm(pos[rows] - pos[nbr], axis=1)
+    return rows, nbr, d < rad[rows] + rad[nbr]
+
+
+@pytest.mark.parametrize("rolling", ["constant_torque", "epsd"])
+def test_a_contact_that_ends_forgets_its_history(rolling):
+    """Only a touching list entry holds a tangential (and, for epsd, a rolling) history; a
+    pair that separates starts its next contact from zero.  Checked after each of several
+    calls (each a fresh pass of the kernels, with list rebuilds between), on a frictional
+    gas whose contacts keep starting and ending."""
+    model = dem.ContactModel(rolling=rolling)
+    sim = dem.Simulation(contact_model=model)
+    m = sim.add_material("m", density=RHO, shear_modulus=1e7, poisson=0.3)
+    # elastic: a damped contact often ends pulled (F_n < 0), and its Coulomb cap of zero
+    # then clears the tangential history itself; an elastic one ends pushing
+    sim.set_interaction(m, m, restitution=1.0, friction=0.3, rolling_friction=0.05,
+                        rolling_model=rolling)
+    L = 0.03
+    pos = dem.factory.random_in_box(150, R, (0, 0, 0), (L, L, L), seed=5, gap=1e-4)
+    vel = np.random.default_rng(5).normal(0, 0.5, (150, 3))
+    sim.add_spheres(m, positions=pos, radii=R, velocities=vel)
+    for axis in range(3):
+        for side in (0, 1):
+            normal = np.zeros(3)
+            normal[axis] = 1.0 if side == 0 else -1.0
+            point = np.zeros(3)
+            point[axis] = side * L
+            sim.add_wall(dem.Plane(point=point, normal=normal), m)
+    sim.set_time_step(0.2)
+    before = set()
+    ended = held = 0
+    for _ in range(60):
+        sim.run_steps(13)
+        rows, cols, touching = _touching_entries(sim)
+        hist = np.abs(sim._hist).sum(axis=1) > 0
+        if rolling == "epsd":
+            hist |= np.abs(sim._hroll).sum(axis=1) > 0
+        assert not np.any(hist & ~touching)
+        held += int(np.count_nonzero(hist & touching))
+        now = {(int(i), int(j)) for i, j, t in zip(rows, cols, touching) if t}
+        ended += len(before - now)
+        before = now
+    assert sim.stats.rebuilds > 12 and ended > 20 and held > 20
+
+
 def test_different_seed_different_state():
     a = _box_of_spheres(seed=1)
     b = _box_of_spheres(seed=2)
