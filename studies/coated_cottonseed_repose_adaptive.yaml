@@ -2,7 +2,7 @@
 # Gaussian processes choose the runs on X7, X8 over the source's box (0.1..0.3, 0.01..0.09), then the same verification.
 #   calibrate run studies/coated_cottonseed_repose_adaptive.yaml
 # The material, device, measurements and parameters are those of coated_cottonseed_repose.yaml (see its notes).
-# Run at full scale (docs/validation/seed-box-full-scale.md, the last section): 8 runs, 47 min on 2 workers,
+# Run at full scale (docs/validation/seed-box-full-scale.md, the last section): 8 runs, 47-51 min on 2 workers,
 # then it stops before verification: each angle is reachable alone in this box, not both (where the repose
 # angle meets 34.7 deg the accumulation angle is 19.8, lab 29.05).
 name: coated cotton seed, repose and accumulation angles (Study B) (adaptive design)

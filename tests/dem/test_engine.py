@@ -13,10 +13,10 @@ RHO = 1000.0
 
 
 def _box_of_spheres(n=120, seed=3, model=None, restitution=1.0, friction=0.0, gravity=(0, 0, 0),
-                    threads=None, speed=0.5):
+                    threads=None, speed=0.5, **interaction):
     sim = dem.Simulation(gravity=gravity, contact_model=model, threads=threads)
     m = sim.add_material("m", density=RHO, shear_modulus=1e7, poisson=0.3)
-    sim.set_interaction(m, m, restitution=restitution, friction=friction)
+    sim.set_interaction(m, m, restitution=restitution, friction=friction, **interaction)
     L = 0.03
     pos = dem.factory.random_in_box(n, R, (0, 0, 0), (L, L, L), seed=seed, gap=1e-4)
     rng = np.random.default_rng(seed)
@@ -181,27 +181,14 @@ def _touching_entries(sim):
 @pytest.mark.parametrize("rolling", ["constant_torque", "epsd"])
 def test_a_contact_that_ends_forgets_its_history(rolling):
     """Only a touching list entry holds a tangential (and, for epsd, a rolling) history; a
-    pair that separates starts its next contact from zero.  Checked after each of several
-    calls (each a fresh pass of the kernels, with list rebuilds between), on a frictional
-    gas whose contacts keep starting and ending."""
-    model = dem.ContactModel(rolling=rolling)
-    sim = dem.Simulation(contact_model=model)
-    m = sim.add_material("m", density=RHO, shear_modulus=1e7, poisson=0.3)
+    pair that separates starts its next contact from zero.  Checked after each of many short
+    calls (each a fresh pass of the kernels, some with a list rebuild), on a frictional gas
+    whose contacts keep starting and ending."""
     # elastic: a damped contact often ends pulled (F_n < 0), and its Coulomb cap of zero
     # then clears the tangential history itself; an elastic one ends pushing
-    sim.set_interaction(m, m, restitution=1.0, friction=0.3, rolling_friction=0.05,
-                        rolling_model=rolling)
-    L = 0.03
-    pos = dem.factory.random_in_box(150, R, (0, 0, 0), (L, L, L), seed=5, gap=1e-4)
-    vel = np.random.default_rng(5).normal(0, 0.5, (150, 3))
-    sim.add_spheres(m, positions=pos, radii=R, velocities=vel)
-    for axis in range(3):
-        for side in (0, 1):
-            normal = np.zeros(3)
-            normal[axis] = 1.0 if side == 0 else -1.0
-            point = np.zeros(3)
-            point[axis] = side * L
-            sim.add_wall(dem.Plane(point=point, normal=normal), m)
+    sim = _box_of_spheres(n=150, seed=5, model=dem.ContactModel(rolling=rolling),
+                          restitution=1.0, friction=0.3, rolling_friction=0.05,
+                          rolling_model=rolling)
     sim.set_time_step(0.2)
     before = set()
     ended = held = 0
