@@ -93,14 +93,18 @@ def pair_forces(pos, vel, omg, rad, mass, mat, start, nbr, hist, hroll, chunks, 
         dflag = dirty[c]
         dflag[:] = 0
         base = start[chunks[c]]
-        nend = start[chunks[c + 1]]
-        m = base
+        # the sweep on unsigned indices: a signed index may be negative, which Numba wraps
+        # around, and that keeps LLVM from treating the loads of a row as a plain stream
+        # (neighbours._scan_half); 0.8 of the sweep's time on the seed box's state
+        nend = np.uint64(start[chunks[c + 1]])
+        ahead = np.uint64(SWEEP_PREFETCH_AHEAD)
+        m = np.uint64(base)
         for i in range(chunks[c], chunks[c + 1]):
             xi, yi, zi, ri = pos[i, 0], pos[i, 1], pos[i, 2], rad[i]
-            for k in range(start[i], start[i + 1]):
-                j = nbr[k]
-                if k + SWEEP_PREFETCH_AHEAD < nend:
-                    prefetch_row(pos, nbr[k + SWEEP_PREFETCH_AHEAD])
+            for k in range(np.uint64(start[i]), np.uint64(start[i + 1])):
+                j = np.uint64(nbr[k])
+                if k + ahead < nend:
+                    prefetch_row(pos, nbr[k + ahead])
                 dx = xi - pos[j, 0]
                 dy = yi - pos[j, 1]
                 dz = zi - pos[j, 2]
@@ -113,7 +117,7 @@ def pair_forces(pos, vel, omg, rad, mass, mat, start, nbr, hist, hroll, chunks, 
                 cgeo[m, 1] = dy
                 cgeo[m, 2] = dz
                 cgeo[m, 3] = d2
-                m += touching
+                m += np.uint64(touching)
                 # a contact that ended forgets its history (rare: one well-predicted branch).
                 # A byte an entry says which can hold one: testing the history's three values
                 # instead read 24 bytes an entry and took 1.4 times as long for the sweep
@@ -123,12 +127,13 @@ def pair_forces(pos, vel, omg, rad, mass, mat, start, nbr, hist, hroll, chunks, 
                         if has_hroll:
                             hroll[k, d] = 0.0
                 touched[k] = touching
-        counts[c, 0] = m - base
-        for q in range(base, m):
+        mend = np.int64(m)
+        counts[c, 0] = mend - base
+        for q in range(base, mend):
             k = cidx[q]
             i = crow[q]
             j = nbr[k]
-            if q + PAIR_PREFETCH_AHEAD < m:
+            if q + PAIR_PREFETCH_AHEAD < mend:
                 jp = nbr[cidx[q + PAIR_PREFETCH_AHEAD]]
                 prefetch_row(pos, jp)
                 prefetch_row(vel, jp)
