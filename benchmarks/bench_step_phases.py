@@ -132,8 +132,8 @@ def main(argv=None):
              "list rebuild": rebuild}
     for f in calls.values():
         f()
-    pair(S["_rad"])
-    contacts, wall_contacts = int(counts[:, 0].sum()), int(S["_wstart"][-1])
+    pair(S["_rad"])                     # the touching count of the run's own radii
+    contacts, wall_entries = int(counts[:, 0].sum()), int(S["_wstart"][-1])
     times = {k: [] for k in calls}
     for r in range(a.reps):
         for k, f in (calls.items() if r % 2 == 0 else reversed(calls.items())):
@@ -143,7 +143,7 @@ def main(argv=None):
     ms = {k: float(np.median(v)) * 1e3 for k, v in times.items()}
     print(f"# seed box full, seed {a.seed}, {sim.time:.2f} s simulated ({a.flow:g} s after the "
           f"pull, {setup:.0f} s to get there): {n} spheres, {m} list entries, {contacts} "
-          f"touching, {wall_contacts} wall-list entries; {a.threads} thread(s)")
+          f"touching, {wall_entries} wall-list entries; {a.threads} thread(s)")
     print(f"whole step {ms_step:.3f} ms (over {a.steps} steps; a list rebuild every "
           f"{every:.1f} steps)")
     shares = {"pair_forces": ms["pair_forces"], "particle_update": ms["particle_update"],

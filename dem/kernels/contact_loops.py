@@ -95,7 +95,7 @@ def pair_forces(pos, vel, omg, rad, mass, mat, start, nbr, hist, hroll, chunks, 
         base = start[chunks[c]]
         # the sweep on unsigned indices: a signed index may be negative, which Numba wraps
         # around, and that keeps LLVM from treating the loads of a row as a plain stream
-        # (neighbours._scan_half); 0.8 of the sweep's time on the seed box's state
+        # (neighbours._scan_half; docs/performance.md)
         nend = np.uint64(start[chunks[c + 1]])
         ahead = np.uint64(SWEEP_PREFETCH_AHEAD)
         m = np.uint64(base)
@@ -119,8 +119,8 @@ def pair_forces(pos, vel, omg, rad, mass, mat, start, nbr, hist, hroll, chunks, 
                 cgeo[m, 3] = d2
                 m += np.uint64(touching)
                 # a contact that ended forgets its history (rare: one well-predicted branch).
-                # A byte an entry says which can hold one: testing the history's three values
-                # instead read 24 bytes an entry and took 1.4 times as long for the sweep
+                # A byte an entry says which entries can hold one, so the sweep need not read
+                # every entry's three history values (24 bytes) to find them
                 if touched[k] > touching:
                     for d in range(3):
                         hist[k, d] = 0.0

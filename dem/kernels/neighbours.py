@@ -141,7 +141,7 @@ def _scan_half(xs, ys, zs, rs, hs, bs, skin, size, rmax, hmax, dims, cell_of, cs
     n = xs.shape[0]
     cap = hits.shape[1] - 1
     h0 = 0.5 * skin
-    no_fast = hmax <= h0    # then the sweep need not read hs (a build 0.94 of the time)
+    no_fast = hmax <= h0    # then the sweep need not read hs for every sphere it tries
     nx, ny, nz = dims[0], dims[1], dims[2]
     for m in prange(n):
         c = cell_of[m]

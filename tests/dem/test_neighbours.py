@@ -9,6 +9,7 @@ from dem.kernels import walls as kw
 from dem.kernels.neighbours import (balanced_chunks, build_pair_list, build_pair_list_skins,
                                     build_wall_list, build_wall_list_skins, carry_history,
                                     work_chunks)
+from dem.simulation import SKIN_STEPS
 
 
 def _free(n):
@@ -287,4 +288,4 @@ def test_skin_steps_must_be_a_finite_number_of_steps(bad):
     sim = dem.Simulation()
     with pytest.raises(dem.DemInputError, match="skin_steps"):
         sim.skin_steps = bad
-    assert sim.skin_steps == 50.0           # the refused value left nothing behind
+    assert sim.skin_steps == SKIN_STEPS     # the refused value left nothing behind
