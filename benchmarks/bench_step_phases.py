@@ -2,14 +2,15 @@
 """Where a step of Study B's full-scale seed box goes, kernel by kernel.
 
 The seed box (preset ``full``, seed ``--seed``) is run through its fill and ``--flow`` seconds
-past the pull (as ``bench_list_build.py`` does); the flow then runs on for ``--steps`` steps,
-which gives the time a whole step takes and how often the lists are rebuilt.  On the state
-reached, each kernel of a step is called on its own (copies of the state, so that nothing of
-the run is changed; the median over ``--reps`` rounds, the kernels alternating within a
-round, the pair loop from the run's own contact history each time):
+past the pull (as ``bench_list_build.py`` does).  On the state reached, each kernel of a step
+is called on its own (copies of the state, so that nothing of the run is changed; the pair
+loop from the state's own contact history each time), in ``--reps`` rounds; each round also
+runs the flow on for a block of whole steps (``--steps`` in all), which gives the time a
+whole step takes and how often the lists are rebuilt.  Every figure is the median over the
+rounds, the kernels alternating within a round:
 
 * ``pair_forces``: the pair sweep and the contact laws; and the same call with every radius
-  halved, where no pair touches: the sweep alone;
+  halved, where no pair touches and no entry touched before: the sweep alone;
 * ``particle_update``: the per-sphere pass (the pair loads summed, the wall contacts); and
   the same with an empty wall list: the pass without its wall contacts;
 * ``body_update``: the clumps (the seeds) summed and moved;
@@ -45,7 +46,8 @@ def main(argv=None):
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--flow", type=float, default=0.6, help="simulated seconds after the pull")
     ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--steps", type=int, default=2000, help="whole steps timed on the state")
+    ap.add_argument("--steps", type=int, default=2000,
+                    help="whole steps timed, in one block a round")
     ap.add_argument("--reps", type=int, default=60)
     a = ap.parse_args(argv)
     if a.threads < 1 or a.flow < 0 or a.reps < 1 or a.steps < 1:
@@ -55,10 +57,6 @@ def main(argv=None):
     sim = seed_box_state(a.threads, a.flow, a.seed)
     setup = time.perf_counter() - t0
     sim.run_steps(50)                       # the step's kernels loaded, the lists in use
-    s0, r0, t0 = sim.stats.steps, sim.stats.rebuilds, time.perf_counter()
-    sim.run_steps(a.steps)
-    ms_step = (time.perf_counter() - t0) / a.steps * 1e3
-    every = a.steps / max(sim.stats.rebuilds - r0, 1)
     kern = sim._prepare()
 
     n, nt = sim.n_particles, a.threads
@@ -78,6 +76,10 @@ def main(argv=None):
     m = nbr.shape[0]
     cidx, crow, cgeo = np.empty(m, np.int32), np.empty(m, np.int32), np.empty((m, 4))
     touched = np.ones(m, np.uint8)
+    # the sweep alone keeps a touched byte of its own, all zero: with the run's bytes every
+    # touching entry would count as a contact that ended in each call with halved radii, and
+    # clearing their histories (a mispredicted branch each) would be timed as the sweep
+    untouched = np.zeros(m, np.uint8)
     chunks = kern.work_chunks(S["_pos"], S["_rad"], start, nbr, S["_wstart"], nt)
     bS, bK, bD, bM, bflag = kern.body_soa(S["_bpos"], S["_bvel"], S["_bang"], S["_bquat"],
                                           S["_bmass"], S["_binert"], S["_bforce"],
@@ -87,7 +89,7 @@ def main(argv=None):
     no_walls = np.zeros_like(S["_wstart"])
     half_radii = 0.5 * S["_rad"]
 
-    def pair(rad):
+    def pair(rad, touched=touched):
         hist[:] = hist0                 # the history as the run left it, every call
         t = time.perf_counter()
         kern.pair_forces(S["_pos"], S["_vel"], S["_omg"], rad, S["_mass"], S["_mat"], start,
@@ -125,7 +127,7 @@ def main(argv=None):
         neighbours.work_chunks(S["_pos"], S["_rad"], s2, n2, ws, nt)
 
     calls = {"pair_forces": lambda: pair(S["_rad"]),
-             "  of it the sweep (radii halved)": lambda: pair(half_radii),
+             "  of it the sweep (radii halved)": lambda: pair(half_radii, untouched),
              "particle_update": lambda: per_sphere(S["_wstart"]),
              "  without its wall contacts": lambda: per_sphere(no_walls),
              "body_update": bodies,
@@ -134,18 +136,28 @@ def main(argv=None):
         f()
     pair(S["_rad"])                     # the touching count of the run's own radii
     contacts, wall_entries = int(counts[:, 0].sum()), int(S["_wstart"][-1])
+    # The host's speed drifts within minutes, so each round times a block of whole steps
+    # (the run going on from the state copied above) beside one call of each kernel, and
+    # every figure is a median over the rounds
     times = {k: [] for k in calls}
+    block = max(a.steps // a.reps, 1)
+    whole, r0 = [], sim.stats.rebuilds
     for r in range(a.reps):
+        t = time.perf_counter()
+        sim.run_steps(block)
+        whole.append((time.perf_counter() - t) / block)
         for k, f in (calls.items() if r % 2 == 0 else reversed(calls.items())):
             t = time.perf_counter()
             own = f()                   # pair(), per_sphere() time themselves, not their set-up
             times[k].append(own if own is not None else time.perf_counter() - t)
     ms = {k: float(np.median(v)) * 1e3 for k, v in times.items()}
+    ms_step = float(np.median(whole)) * 1e3
+    every = block * a.reps / max(sim.stats.rebuilds - r0, 1)
     print(f"# seed box full, seed {a.seed}, {sim.time:.2f} s simulated ({a.flow:g} s after the "
           f"pull, {setup:.0f} s to get there): {n} spheres, {m} list entries, {contacts} "
           f"touching, {wall_entries} wall-list entries; {a.threads} thread(s)")
-    print(f"whole step {ms_step:.3f} ms (over {a.steps} steps; a list rebuild every "
-          f"{every:.1f} steps)")
+    print(f"whole step {ms_step:.3f} ms (median of {a.reps} blocks of {block} steps; a list "
+          f"rebuild every {every:.1f} steps)")
     shares = {"pair_forces": ms["pair_forces"], "particle_update": ms["particle_update"],
               "body_update": ms["body_update"], "list rebuild": ms["list rebuild"] / every}
     for k, v in ms.items():
