@@ -21,6 +21,10 @@ lab test, so the figures hold for any seed scale.  Command line::
 
     .venv/bin/python benchmarks/step_fraction_impacts.py --fractions 0.4,0.6,0.8,1.0
     .venv/bin/python benchmarks/step_fraction_impacts.py --fractions 0.4,0.8 --set n_spheres=4
+    .venv/bin/python benchmarks/step_fraction_impacts.py --fractions 0.8,1.2,1.6
+
+A fraction above a body's step limit (``Simulation.step_limit``: 1 for the free sphere) is
+refused by the engine and printed as such.
 
 The seed's volume over its smallest sphere's is printed: the seed box's default step is long
 (80 %) where that ratio is at least ``seed_box.LONG_STEP_MIN_VOLUME_RATIO``.
@@ -38,6 +42,7 @@ import numpy as np  # noqa: E402
 import dem  # noqa: E402
 from dem.errors import DemInputError  # noqa: E402
 from dem.labtests import SeedBox  # noqa: E402
+from dem.labtests.seed_box import STEP_FRACTION_MAX  # noqa: E402
 from dem.labtests.seeds import draw_orientations  # noqa: E402
 from dem.labtests.settings import add_seed_and_wall  # noqa: E402
 from seed_box_devices import parse_settings  # noqa: E402  (this folder is on the path as the script's)
@@ -93,9 +98,10 @@ def main(argv=None):
     except ValueError:
         ap.exit(2, f"step_fraction_impacts: --fractions and --speeds take numbers separated by ',' "
                    f"(got {a.fractions!r}, {a.speeds!r})\n")
-    if not all(0.0 < f <= 1.0 for f in fractions) or not all(v > 0.0 for v in speeds) or a.impacts < 1:
-        ap.exit(2, "step_fraction_impacts: --fractions must lie in (0, 1] (of the Rayleigh time), "
-                   "--speeds be > 0 (m/s) and --impacts >= 1\n")
+    if (not all(0.0 < f <= STEP_FRACTION_MAX for f in fractions) or not all(v > 0.0 for v in speeds)
+            or a.impacts < 1):
+        ap.exit(2, f"step_fraction_impacts: --fractions must lie in (0, {STEP_FRACTION_MAX:g}] (of "
+                   f"the Rayleigh time), --speeds be > 0 (m/s) and --impacts >= 1\n")
     try:
         box = SeedBox(a.preset, **over)
     except (DemInputError, KeyError) as exc:
@@ -116,18 +122,22 @@ def main(argv=None):
             for v in speeds:
                 Q = draw_orientations(2 * a.impacts, a.seed)
                 ref = np.empty(a.impacts)
-                got = np.empty((a.impacts, len(fractions)))
+                got = np.full((a.impacts, len(fractions)), np.nan)
                 gain = np.zeros(len(fractions), int)
                 for k in range(a.impacts):
                     q = Q[2 * k:2 * k + 2]
                     spin = rng.normal(0.0, 30.0, 3)
                     ref[k] = impact(s, template, body, target, q, v, spin, REFERENCE_FRACTION)[0]
                     for j, f in enumerate(fractions):
-                        got[k, j], ke = impact(s, template, body, target, q, v, spin, f)
+                        try:
+                            got[k, j], ke = impact(s, template, body, target, q, v, spin, f)
+                        except DemInputError:   # above this body's step limit
+                            continue
                         gain[j] += ke > 1.0
                 d = got - ref[:, None]
                 print(f"  {body:6s} {target:6s} {v:5.1f}  {ref.mean():11.3f}  " + "  ".join(
                     f"{d[:, j].mean():+.3f} / {np.abs(d[:, j]).max():.3f} / {gain[j]:2d}"
+                    if np.isfinite(d[:, j]).all() else f"{'above its step limit':>20s}"
                     for j in range(len(fractions))), flush=True)
 
 

@@ -31,7 +31,8 @@ from dem.kernels.bonds import N_BOND_PARAMS
 from dem.materials import Interaction, Material, pair_table, rayleigh_time
 from dem.walls import Geometry, Wall
 
-# the Rayleigh time bounds the stable step: a larger step is refused, not warned about
+# the Rayleigh time bounds the stable step: a larger step is refused, not warned about (for
+# a clump member, its Rayleigh time scaled to the mass its contacts move: Simulation.step_limit)
 MAX_RAYLEIGH_FRACTION = 1.0
 _KW = _cl.MAX_WALL_CONTACTS
 # A fast sphere's share of the skin covers its speed for this many steps (Simulation's
@@ -679,14 +680,48 @@ class Simulation:
                 best = min(best, float(rayleigh_time(self._rad[sel].min(), m)))
         return best
 
+    def step_limit(self) -> float:
+        """The largest time step (s) the engine accepts: MAX_RAYLEIGH_FRACTION of the
+        smallest element limit.
+
+        A free sphere's limit is its Rayleigh time (SPEC).  A clump member's contact moves
+        its clump, not a sphere of the member's own mass, and a contact lasts as the square
+        root of the mass it moves: the member's limit is its Rayleigh time times
+        sqrt(m_c / m_s), never less than that time.  m_c = 1 / (1/M + (|d| + r)^2 / I_min)
+        is a lower bound of the mass a contact on the member moves, normal or tangential (M
+        and I_min the clump's mass and smallest principal moment, d the member's offset from
+        the centre of mass, r its radius); m_s = m / 3.5 is the same for a free sphere of
+        the member's radius and material (mass m, moment 0.4 m r^2), so that a free sphere
+        gets the factor 1.  For Study B's 5-sphere seed the limit is 1.81 times the Rayleigh
+        time of its smallest sphere, set by its end spheres; how well its impacts are resolved
+        up to there: `benchmarks/step_fraction_impacts.py --fractions 0.8,1.2,1.6`."""
+        if self.n_particles == 0:
+            raise DemInputError("no particles: the step limit needs at least one sphere")
+        r = self._rad
+        tr = np.empty(r.shape[0])
+        m_sphere = np.empty(r.shape[0])
+        for m in self.materials:
+            sel = self._mat == m.index
+            tr[sel] = rayleigh_time(r[sel], m)
+            m_sphere[sel] = m.density * (4.0 / 3.0) * math.pi * r[sel] ** 3
+        factor = np.ones(r.shape[0])
+        member = self._body >= 0
+        if member.any():
+            b = self._body[member]
+            arm = np.linalg.norm(self._rel[member], axis=1) + r[member]
+            m_c = 1.0 / (1.0 / self._bmass[b] + arm ** 2 / self._binert[b].min(axis=1))
+            factor[member] = np.maximum(np.sqrt(3.5 * m_c / m_sphere[member]), 1.0)
+        return MAX_RAYLEIGH_FRACTION * float(np.min(tr * factor))
+
     def set_time_step(self, fraction: float | None = 0.2, bond_fraction: float = BOND_STEP_FRACTION,
                       seconds: float | None = None) -> float:
         """Set the time step, the one way to set it; returns it (s).
 
-        By default `fraction` of the Rayleigh time (0 < fraction <= 1) and, where there are
-        intact bonds, at most `bond_fraction` (0 < bond_fraction <= 1) of the bond critical
-        step (:meth:`bond_critical_time_step`).  `seconds` sets the step itself instead (it
-        must still be below both limits)."""
+        By default `fraction` of the Rayleigh time of the smallest element (0 < fraction,
+        the step at most :meth:`step_limit`: fraction <= 1 where that element is a free
+        sphere) and, where there are intact bonds, at most `bond_fraction` (0 < bond_fraction
+        <= 1) of the bond critical step (:meth:`bond_critical_time_step`).  `seconds` sets
+        the step itself instead (it must still be below both limits)."""
         if seconds is not None:
             dt = _number(seconds, "time step seconds", "s")
             if not (dt > 0 and math.isfinite(dt)):
@@ -697,8 +732,12 @@ class Simulation:
             return self._dt
         f = _number(fraction, "time step fraction", "of the Rayleigh time")
         if not (0 < f <= MAX_RAYLEIGH_FRACTION):
-            raise DemInputError(f"time step fraction {fraction!r} of the Rayleigh time must be in "
-                                f"(0, {MAX_RAYLEIGH_FRACTION:g}]")
+            tr, limit = (self.rayleigh_time(), self.step_limit()) if self.n_particles else (1, 1)
+            if not (0 < f <= limit / tr):
+                raise DemInputError(
+                    f"time step fraction {fraction!r} of the Rayleigh time of the smallest element "
+                    f"must be in (0, {limit / tr:.4g}] here (the step limit {limit:.3g} s: "
+                    f"Simulation.step_limit)")
         fb = _number(bond_fraction, "bond_fraction", "of the bond critical step")
         if not (0 < fb <= 1):
             raise DemInputError(f"bond_fraction {bond_fraction!r} of the bond critical step must be "
@@ -714,12 +753,13 @@ class Simulation:
         return self._dt
 
     def _check_time_step(self):
-        tr = self.rayleigh_time()
-        if self._dt > MAX_RAYLEIGH_FRACTION * tr:
+        limit = self.step_limit()
+        if self._dt > limit:
             raise DemInputError(
-                f"time step {self._dt:.3g} s is above the stability limit: the Rayleigh time of the "
-                f"smallest element is {tr:.3g} s (use set_time_step(fraction=0.2), or "
-                f"set_time_step(seconds=...) with at most {MAX_RAYLEIGH_FRACTION * tr:.3g} s)")
+                f"time step {self._dt:.3g} s is above the stability limit {limit:.3g} s (the "
+                f"Rayleigh time of the smallest element is {self.rayleigh_time():.3g} s; "
+                f"Simulation.step_limit; use set_time_step(fraction=0.2), or "
+                f"set_time_step(seconds=...) with at most {limit:.3g} s)")
         tb = self.bond_critical_time_step()
         if self._dt > tb:
             raise DemInputError(

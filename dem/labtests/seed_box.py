@@ -190,11 +190,14 @@ SETTINGS: dict[str, Setting] = {
 # "typically 10-40 %" (benchmarks/step_fraction_impacts.py --set n_spheres=N).
 LONG_STEP_FRACTION, SHORT_STEP_FRACTION = 0.8, 0.4
 LONG_STEP_SPHERES = 5
+# the setting's range; the engine refuses a step above the seed model's own limit
+STEP_FRACTION_MAX = 2.5
 SETTINGS["time_step_fraction"] = SETTINGS["time_step_fraction"].but(
     default=None, kind="float?",
     meaning=f"fidelity: time step as a fraction of the Rayleigh time of the smallest element; "
     f"None: {LONG_STEP_FRACTION} for the {LONG_STEP_SPHERES}-sphere seed (measured), "
-    f"{SHORT_STEP_FRACTION} for any other n_spheres")
+    f"{SHORT_STEP_FRACTION} for any other n_spheres; above 1 as far as the seed model's "
+    f"step limit allows (Simulation.step_limit)", hi=STEP_FRACTION_MAX)
 
 PRESETS: dict[str, dict] = {
     "full": {},
@@ -366,7 +369,11 @@ class SeedBox(SettingsMixin):
         baffle, lay = self._walls(sim, wall, width, z_wall)
         sim.skin = s["skin_factor"] * float(np.min(sim.radii))
         sim.skin_steps = s["skin_steps"]
-        dt = sim.set_time_step(s["time_step_fraction"])
+        try:
+            dt = sim.set_time_step(s["time_step_fraction"])
+        except DemInputError as e:
+            raise DemInputError(f"{self.name}: time_step_fraction = {s['time_step_fraction']!r}: "
+                                f"{e}") from None
         sort_while_running(sim, s["sort_interval"])
         settle = dict(rms_speed=s["settle_speed"], check_every=s["check_interval"])
 

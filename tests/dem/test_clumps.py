@@ -283,6 +283,41 @@ def test_seed_impact_is_resolved_at_a_large_fraction_of_the_rayleigh_time(on_wal
     assert out == pytest.approx(ref, rel=rel)
 
 
+def test_a_members_step_limit_is_its_rayleigh_time_scaled_to_the_mass_its_contacts_move():
+    """Simulation.step_limit: a free sphere's limit is its Rayleigh time; a clump member's is
+    its Rayleigh time times sqrt(3.5 m_c / m), at least 1, m_c = 1 / (1/M + (|d| + r)^2 /
+    I_min) the least mass a contact on it moves and m / 3.5 the same for a free sphere of its
+    size.  Study B's 5-sphere seed: 1.81 times the Rayleigh time of its smallest member, set
+    by its end spheres; a free sphere beside it brings the limit back to its own."""
+    rho, G, nu = 979.3, 9e6, 0.3
+    t = SeedTemplate.ellipsoid(9.04e-3, 4.66e-3, 4.06e-3, 5)
+    sim = dem.Simulation(gravity=(0, 0, 0), threads=1)
+    s = sim.add_material("seed", density=rho, shear_modulus=G, poisson=nu)
+    sim.add_clumps(t, s, [[0, 0, 0]])
+    mass, com, inertia = t.mass_properties(rho)
+    r = t.sphere_radii
+    tr = math.pi * r * math.sqrt(rho / G) / (0.1631 * nu + 0.8766)      # SPEC, each member
+    arm = np.linalg.norm(t.sphere_centers - com, axis=1) + r
+    m_c = 1.0 / (1.0 / mass + arm ** 2 / np.linalg.eigvalsh(inertia).min())
+    m_s = rho * 4.0 / 3.0 * math.pi * r ** 3 / 3.5
+    expected = float(np.min(tr * np.maximum(np.sqrt(m_c / m_s), 1.0)))
+    assert sim.step_limit() == pytest.approx(expected, rel=1e-12)
+    assert sim.rayleigh_time() == pytest.approx(tr.min(), rel=1e-12)
+    ratio = sim.step_limit() / sim.rayleigh_time()
+    assert ratio == pytest.approx(1.81, abs=0.01)
+    assert int(np.argmin(tr * np.maximum(np.sqrt(m_c / m_s), 1.0))) in (0, r.size - 1)
+    assert sim.set_time_step(1.2) == pytest.approx(1.2 * sim.rayleigh_time())
+    with pytest.raises(dem.DemInputError, match=r"must be in \(0, 1\.81"):
+        sim.set_time_step(2.0)
+    with pytest.raises(dem.DemInputError, match="above the stability limit"):
+        sim.set_time_step(seconds=1.01 * sim.step_limit())
+    # a free sphere of the seed's smallest member radius: its own Rayleigh time again
+    sim.add_spheres(s, [[0.02, 0, 0]], r.min())
+    assert sim.step_limit() == sim.rayleigh_time()
+    with pytest.raises(dem.DemInputError, match=r"must be in \(0, 1\]"):
+        sim.set_time_step(1.2)
+
+
 def test_the_seed_box_takes_its_long_step_only_with_the_seed_checked_above():
     """The seed box's default step (dem/labtests/seed_box.py) is long for the 5-sphere seed,
     the one the impact test above checks at that fraction, and 40 % for any other."""

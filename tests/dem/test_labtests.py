@@ -162,10 +162,20 @@ def test_lift_bad_run_input():
     (dict(fill_height=0.3), r"fill_height = 0.3 m is not below the box top"),
     (dict(drop_height=0.01), r"drop_height = 0.01 m must be above the rim"),
     (dict(wall_poisson=0.5), r"wall_poisson = 0.5 is outside the allowed range \[0, 0.5\)"),
+    (dict(time_step_fraction=3.0), r"time_step_fraction = 3.0 is outside the allowed range \(0, 2.5\]"),
 ])
 def test_seed_box_bad_settings(kw, match):
     with pytest.raises(dem.DemInputError, match=match):
         SeedBox(**{"n_spheres": SPHERES, **kw})
+
+
+def test_seed_box_step_above_its_seed_models_limit_is_refused_by_name():
+    """A step above 1 Rayleigh time is the 5-sphere seed's (its limit 1.81, Simulation.
+    step_limit), not every seed model's: the 2-sphere seed's limit is its Rayleigh time, and
+    the run stops before its fill with the setting named and the range it has."""
+    with pytest.raises(dem.DemInputError,
+                       match=r"seed_box: time_step_fraction = 1.5: .*must be in \(0, 1\] here"):
+        small_box(n_spheres=2, time_step_fraction=1.5).run({}, seed=0)
 
 
 def test_seed_box_fill_height_sets_the_count():
