@@ -35,12 +35,17 @@ def test_every_test_satisfies_the_protocol(cls):
 def test_shared_settings_are_defined_once(cls):
     """A setting the tests share has one unit, kind and range everywhere (its default and,
     for the drop test's step and threads, its wording are the test's own; a test may also take
-    None for a value it chooses itself, as the seed box's step)."""
+    None for a value it chooses itself, as the seed box's step).  The seed box's step alone
+    reaches above 1 Rayleigh time: its clumps' step limit allows it (Simulation.step_limit),
+    and the run refuses a step above its seed model's limit by the setting's name."""
+    from dem.labtests.seed_box import STEP_FRACTION_MAX
+
     for k, sp in cls.SETTINGS.items():
         if k in COMMON:
             c = COMMON[k]
+            hi = STEP_FRACTION_MAX if (cls.name, k) == ("seed_box", "time_step_fraction") else c.hi
             assert (sp.unit, sp.kind.rstrip("?"), sp.lo, sp.hi, sp.lo_open, sp.hi_open, sp.choices) == \
-                (c.unit, c.kind.rstrip("?"), c.lo, c.hi, c.lo_open, c.hi_open, c.choices), (cls.name, k)
+                (c.unit, c.kind.rstrip("?"), c.lo, hi, c.lo_open, c.hi_open, c.choices), (cls.name, k)
     # the seed, wall, rolling and performance settings every test has
     for k in ("seed_length", "seed_width", "seed_thickness", "wall_density",
               "wall_shear_modulus", "wall_poisson", "rolling_model", "rolling_lever",
