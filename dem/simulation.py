@@ -669,16 +669,23 @@ class Simulation:
         self._walls_dirty = False
 
     # ------------------------------------------------------------------ time step
-    def rayleigh_time(self) -> float:
-        """Rayleigh time (s) of the element with the smallest T_R (SPEC formula)."""
+    def _element_times(self):
+        """(Rayleigh time (s), mass of a free sphere of its size and material (kg)) of every
+        element."""
         if self.n_particles == 0:
             raise DemInputError("no particles: the Rayleigh time needs at least one sphere")
-        best = math.inf
+        r = self._rad
+        tr = np.empty(r.shape[0])
+        m_sphere = np.empty(r.shape[0])
         for m in self.materials:
             sel = self._mat == m.index
-            if sel.any():
-                best = min(best, float(rayleigh_time(self._rad[sel].min(), m)))
-        return best
+            tr[sel] = rayleigh_time(r[sel], m)
+            m_sphere[sel] = m.density * (4.0 / 3.0) * math.pi * r[sel] ** 3
+        return tr, m_sphere
+
+    def rayleigh_time(self) -> float:
+        """Rayleigh time (s) of the element with the smallest T_R (SPEC formula)."""
+        return float(self._element_times()[0].min())
 
     def step_limit(self) -> float:
         """The largest time step (s) the engine accepts: MAX_RAYLEIGH_FRACTION of the
@@ -695,15 +702,8 @@ class Simulation:
         gets the factor 1.  For Study B's 5-sphere seed the limit is 1.81 times the Rayleigh
         time of its smallest sphere, set by its end spheres; how well its impacts are resolved
         up to there: `benchmarks/step_fraction_impacts.py --fractions 0.8,1.2,1.6`."""
-        if self.n_particles == 0:
-            raise DemInputError("no particles: the step limit needs at least one sphere")
+        tr, m_sphere = self._element_times()
         r = self._rad
-        tr = np.empty(r.shape[0])
-        m_sphere = np.empty(r.shape[0])
-        for m in self.materials:
-            sel = self._mat == m.index
-            tr[sel] = rayleigh_time(r[sel], m)
-            m_sphere[sel] = m.density * (4.0 / 3.0) * math.pi * r[sel] ** 3
         factor = np.ones(r.shape[0])
         member = self._body >= 0
         if member.any():
@@ -734,10 +734,11 @@ class Simulation:
         if not (0 < f <= MAX_RAYLEIGH_FRACTION):
             tr, limit = (self.rayleigh_time(), self.step_limit()) if self.n_particles else (1, 1)
             if not (0 < f <= limit / tr):
+                # the bound printed rounded down, so that a fraction typed as printed is taken
                 raise DemInputError(
                     f"time step fraction {fraction!r} of the Rayleigh time of the smallest element "
-                    f"must be in (0, {limit / tr:.4g}] here (the step limit {limit:.3g} s: "
-                    f"Simulation.step_limit)")
+                    f"must be in (0, {math.floor(limit / tr * 1000) / 1000:g}] here (the step "
+                    f"limit {limit:.3g} s: Simulation.step_limit)")
         fb = _number(bond_fraction, "bond_fraction", "of the bond critical step")
         if not (0 < fb <= 1):
             raise DemInputError(f"bond_fraction {bond_fraction!r} of the bond critical step must be "
